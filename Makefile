@@ -1,0 +1,40 @@
+# ancf_ufl: every target runs inside the Debian unstable root (FEniCSx 0.11),
+# built on first use by scripts/env (ANCF_UFL_ROOTFS, default /var/cache/ancf-ufl/rootfs).
+# ANCF_UFL_NATIVE=1 (set in docker/Dockerfile): the stack is installed natively, use it as is.
+ifeq ($(ANCF_UFL_NATIVE),1)
+INENV :=
+ENVDEP :=
+else
+INENV := scripts/inenv
+ENVDEP := env
+endif
+PY := $(INENV) python3
+PYTEST_ARGS ?=
+
+.PHONY: env test test-mpi demo demos bench lint clean
+
+env:
+	@scripts/env
+
+test: $(ENVDEP)
+	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+test-mpi: $(ENVDEP)
+	$(INENV) mpirun -n 2 python3 -m pytest -q -m mpi -p no:cacheprovider $(PYTEST_ARGS)
+
+# The main job: until the scissor structure exists, the cantilever verification.
+demo: $(ENVDEP)
+	$(PY) demos/cantilever.py --json results/cantilever.json --figure results/cantilever.png
+
+demos: $(ENVDEP)
+	$(PY) demos/cantilever.py --json results/cantilever.json --figure results/cantilever.png
+	$(PY) demos/thickness_locking.py --json results/thickness_locking.json --figure results/thickness_locking.png
+
+bench: $(ENVDEP)
+	@ls benchmarks/*.py >/dev/null 2>&1 && for b in benchmarks/*.py; do $(PY) $$b || exit 1; done || echo "no benchmarks yet"
+
+lint:
+	$(INENV) sh -c 'command -v ruff >/dev/null && ruff check . || python3 -m pyflakes ancf_ufl tests demos 2>/dev/null || echo "ruff not installed in the root"'
+
+clean:
+	rm -rf results .pytest_cache

@@ -1,0 +1,23 @@
+"""ancf_ufl: planar ANCF beams as UFL forms for FEniCSx 0.11.
+
+Li, Peng, Wang, Zhu, Gantes: a non-locking planar ANCF beam element and the
+deployment dynamics of a scissor linear array. See README.md.
+"""
+
+from ._stack import check_stack
+
+check_stack()
+
+from .bars import Bar  # noqa: E402
+from .elements import ClassicalBeam, NonLockingBeam  # noqa: E402
+from .energy import TABLE1, TABLE4, Material  # noqa: E402
+from .model import BeamModel, ModelError  # noqa: E402
+from .sections import HollowSection, RectangularSection, Section  # noqa: E402
+from .solvers import ConvergenceError, StaticSolver  # noqa: E402
+
+__version__ = "0.1.0"
+__all__ = [
+    "Bar", "BeamModel", "ClassicalBeam", "ConvergenceError", "HollowSection", "Material",
+    "ModelError", "NonLockingBeam", "RectangularSection", "Section", "StaticSolver",
+    "TABLE1", "TABLE4",
+]

@@ -1,0 +1,74 @@
+"""Straight bars meshed as 1D interval cells embedded in the plane.
+
+Each bar keeps its own vertices: coincident end points of different bars are
+different mesh nodes, so joints are imposed by constraints, never by shared
+vertices (that is what lets each bar slide, rotate and bend on its own). A bar
+of ``elements`` cells is meshed uniformly with its cells ordered from its
+start point to its end point: the Hermite slope DOFs of the classical element
+are then consistent across the bar (see :mod:`ancf_ufl.elements`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Bar:
+    """A straight bar from p0 to p1, meshed with ``elements`` beam elements."""
+
+    p0: tuple
+    p1: tuple
+    elements: int = 1
+    name: str = ""
+
+    def __post_init__(self):
+        for key in ("p0", "p1"):
+            p = getattr(self, key)
+            try:
+                p = tuple(float(c) for c in p)
+            except (TypeError, ValueError):
+                raise ValueError(f"bar {self.name or ''} {key}={p!r}: must be a point (x, y)") from None
+            if len(p) != 2 or not all(math.isfinite(c) for c in p):
+                raise ValueError(f"bar {self.name or ''} {key}={p!r}: must be 2 finite numbers (x, y)")
+            object.__setattr__(self, key, p)
+        if isinstance(self.elements, bool) or not isinstance(self.elements, (int, np.integer)) \
+                or not 1 <= int(self.elements) <= 100000:
+            raise ValueError(
+                f"elements per bar={self.elements!r}: must be a whole number >= 1 (default 1, the "
+                "paper's model)"
+            )
+        if self.length <= 0:
+            raise ValueError(
+                f"bar {self.name or ''}: start and end coincide at {self.p0}; a bar needs length > 0"
+            )
+
+    @property
+    def length(self) -> float:
+        return math.dist(self.p0, self.p1)
+
+    @property
+    def tangent(self) -> np.ndarray:
+        return (np.asarray(self.p1) - np.asarray(self.p0)) / self.length
+
+    def point(self, fraction: float) -> np.ndarray:
+        return np.asarray(self.p0) + fraction * (np.asarray(self.p1) - np.asarray(self.p0))
+
+
+def bar_mesh_arrays(bars):
+    """Points (N, 2), cells (M, 2) and the bar index of each cell, in bar order."""
+    pts, cells, owner = [], [], []
+    offset = 0
+    for b, bar in enumerate(bars):
+        n = int(bar.elements)
+        s = np.linspace(0.0, 1.0, n + 1)
+        pts.append(np.asarray(bar.p0)[None, :] + s[:, None] * (np.asarray(bar.p1) - bar.p0))
+        c = offset + np.arange(n)
+        cells.append(np.stack([c, c + 1], axis=1))
+        owner.append(np.full(n, b))
+        offset += n + 1
+    return (np.concatenate(pts), np.concatenate(cells).astype(np.int64),
+            np.concatenate(owner).astype(np.int32))

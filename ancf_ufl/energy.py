@@ -1,0 +1,167 @@
+"""Green-Lagrange strain, St. Venant-Kirchhoff energy and mass (paper section 4).
+
+Kinematics. With s along the straight reference axis (unit tangent t) and y
+across it (unit normal n), the reference configuration is X = X_c(s) + y n and
+the current one r = r_c(s) + y r_y(s). The gradient with respect to the
+material coordinates (s, y) is
+
+    F = [dr/ds, dr/dy] = [r_c' + y r_y', r_y],
+
+and the Green-Lagrange strain is E = (F^T F - I)/2 (Eq. 26 is the same tensor
+written with the bar angle theta in global x, y). E is quadratic in y.
+
+Constitutive law (Eq. 27-30). St. Venant-Kirchhoff in the plane of the bar,
+
+    W = (lambda + 2 mu)/2 (E11^2 + E22^2) + lambda E11 E22 + 2 mu E12^2,
+
+which is Eq. 30's K_e = (lambda+2mu) K1 + lambda K2 + mu K3. The Lame
+constants depend on the Poisson treatment (section 2.1, Poisson locking):
+
+``"zero"`` (default, the paper's remedy)
+    nu is set to 0 in the element law: lambda = 0, mu = E/2.
+``"continuum"``
+    the unmodified law with the 3D Lame constants (plane strain). The element
+    cannot contract its section linearly in y, so bending stiffens by
+    1/(1 - 2 nu^2/(1-nu)) (Eq. 10): Poisson locking, kept to show it.
+``"plane_stress"``
+    lambda* = 2 lambda mu/(lambda + 2 mu) = E nu/(1-nu^2), mu = E/(2(1+nu)):
+    the plane-stress reduction. Reduces, but does not remove, the locking.
+``"decoupled"``
+    the structural split that keeps nu where beam theory uses it: E11 and E22
+    with E, no E11-E22 coupling, shear with G = E/(2(1+nu)). Locking-free and
+    nu enters the shear stiffness.
+
+The strain energy (Eq. 28) is integrated through the section with its Gauss
+rule in y (exact for the quartic integrand) and along s with a quadrature
+degree that the model sets (default exact, 8).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import ufl
+
+POISSON_TREATMENTS = ("zero", "continuum", "plane_stress", "decoupled")
+
+
+@dataclass(frozen=True)
+class Material:
+    """Linear elastic material: Young's modulus E (Pa), Poisson's ratio nu, density rho."""
+
+    E: float
+    nu: float = 0.0
+    rho: float = 0.0
+
+    def __post_init__(self):
+        for name, lo, hi, fix in (
+            ("E", 0.0, math.inf, "e.g. E = 2e8 (paper Table 1)"),
+            ("rho", -1e-300, math.inf, "e.g. rho = 7750 (paper Table 1)"),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"material.{name}={v!r}: must be a finite number. {fix}")
+            if not v > lo:
+                raise ValueError(f"material.{name}={v!r}: must be > {max(lo, 0)}. {fix}")
+        nu = self.nu
+        if isinstance(nu, bool) or not isinstance(nu, (int, float)) or not math.isfinite(nu):
+            raise ValueError(f"material.nu={nu!r}: must be a number in [0, 0.5)")
+        if not 0.0 <= nu < 0.5:
+            raise ValueError(f"material.nu={nu!r}: allowed range [0, 0.5); e.g. nu = 0.3 for steel")
+
+
+#: paper Table 1 (cantilever, pendulum) and Table 4 (scissor array)
+TABLE1 = Material(E=2e8, nu=0.0, rho=7750.0)
+TABLE4 = Material(E=152e9, nu=0.3, rho=8026.0)
+
+
+def constitutive_constants(material: Material, poisson: str = "zero"):
+    """(c11, c22, c12, c_shear): W = c11/2 E11^2 + c22/2 E22^2 + c12 E11 E22 + 2 c_shear E12^2.
+
+    c_shear is the element's shear modulus G. See the module docstring.
+    """
+    E, nu = material.E, material.nu
+    if poisson == "zero":
+        return E, E, 0.0, E / 2.0
+    mu = E / (2.0 * (1.0 + nu))
+    if poisson == "continuum":
+        lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+        if nu > 0.3:
+            warnings.warn(
+                f"poisson='continuum' with nu={nu}: the element locks (Poisson locking, paper "
+                f"section 2.1), bending is too stiff by {1 / (1 - 2 * nu**2 / (1 - nu)):.3g}x; "
+                "use poisson='zero' (the paper's remedy) or 'decoupled'",
+                stacklevel=2,
+            )
+        return lam + 2 * mu, lam + 2 * mu, lam, mu
+    if poisson == "plane_stress":
+        lam = E * nu / (1.0 - nu**2)
+        return lam + 2 * mu, lam + 2 * mu, lam, mu
+    if poisson == "decoupled":
+        return E, E, 0.0, mu
+    raise ValueError(
+        f"poisson={poisson!r}: allowed {list(POISSON_TREATMENTS)}; 'zero' is the paper's remedy"
+    )
+
+
+def frame(mesh):
+    """Unit tangent t and normal n of the reference axis, from the cell Jacobian (2x1)."""
+    J = ufl.Jacobian(mesh)
+    jt = ufl.as_vector([J[0, 0], J[1, 0]])
+    t = jt / ufl.sqrt(ufl.dot(jt, jt))
+    n = ufl.as_vector([-t[1], t[0]])
+    return t, n
+
+
+def d_ds(f, t):
+    """Derivative along the bar: the tangential gradient applied to t."""
+    return ufl.dot(ufl.grad(f), t)
+
+
+def strain_parts(rc, ry, t):
+    """Green-Lagrange strain E(y) = E0 + y E1 + y^2 E2 as a callable of y.
+
+    Returns a function y -> (E11, E22, E12) of UFL expressions.
+    """
+    a = d_ds(rc, t)
+    b = d_ds(ry, t)
+
+    def at(y, thermal=None):
+        rs = a + y * b
+        E11 = 0.5 * (ufl.dot(rs, rs) - 1.0)
+        E22 = 0.5 * (ufl.dot(ry, ry) - 1.0)
+        E12 = 0.5 * ufl.dot(rs, ry)
+        if thermal is not None:
+            E11 = E11 - thermal(y)
+        return E11, E22, E12
+
+    return at
+
+
+def strain_energy_density(rc, ry, t, section_rule, constants, thermal=None):
+    """Strain energy per unit length: sum_q w_q W(E(y_q)) (Eq. 28).
+
+    ``thermal(y)``, if given, returns the thermal strain (a UFL expression) to
+    subtract from E11 at height y (see :mod:`ancf_ufl.thermal`).
+    """
+    c11, c22, c12, G = constants
+    at = strain_parts(rc, ry, t)
+    ys, ws = section_rule
+    W = 0
+    for y, w in zip(ys, ws):
+        E11, E22, E12 = at(float(y), thermal)
+        W = W + float(w) * (0.5 * c11 * E11**2 + 0.5 * c22 * E22**2 + c12 * E11 * E22
+                            + 2.0 * G * E12**2)
+    return W
+
+
+def mass_density(u_c, u_y, v_c, v_y, rho, section_rule):
+    """rho int_A (u_c + y u_y).(v_c + y v_y) dA: the integrand of M_e (Eq. 25)."""
+    ys, ws = section_rule
+    A0 = float(sum(ws))
+    A1 = float(sum(w * y for y, w in zip(ys, ws)))
+    A2 = float(sum(w * y * y for y, w in zip(ys, ws)))
+    return rho * (A0 * ufl.dot(u_c, v_c) + A1 * (ufl.dot(u_c, v_y) + ufl.dot(u_y, v_c))
+                  + A2 * ufl.dot(u_y, v_y))

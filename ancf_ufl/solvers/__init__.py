@@ -1,0 +1,5 @@
+"""Static (load-stepped SNES) and dynamic (generalized-alpha) solvers."""
+
+from .static import ConvergenceError, StaticSolver
+
+__all__ = ["ConvergenceError", "StaticSolver"]

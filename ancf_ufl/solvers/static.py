@@ -1,0 +1,160 @@
+"""Load-stepped static equilibrium with PETSc SNES.
+
+Solves R(q; lambda) = dU/dq - lambda Q = 0 (Eq. 29 with Eq. 32 at rest) for
+lambda from 0 to 1. Increments grow after easy steps and are halved after a
+failed one; below ``min_increment`` the solver raises ConvergenceError with
+the load factor reached (the last converged state stays in ``model.q``).
+
+Every SNES/KSP setting comes from the PETSc options database under the
+prefix ``ancf_static_`` (e.g. ``-ancf_static_snes_rtol 1e-12``,
+``-ancf_static_snes_monitor``). Defaults: Newton with a basic line search,
+``snes_rtol=1e-10``, ``snes_atol=1e-9``, ``snes_max_it=30``, direct LU.
+``linear=True`` does one Newton step from the reference configuration: the
+geometrically linear solution (SNES type ``ksponly``).
+"""
+
+from __future__ import annotations
+
+import dolfinx.fem as fem
+import dolfinx.fem.petsc as fem_petsc
+from petsc4py import PETSc
+
+PREFIX = "ancf_static_"
+DEFAULTS = {
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "basic",
+    "snes_rtol": 1e-10,
+    "snes_atol": 1e-9,
+    "snes_stol": 0.0,
+    "snes_max_it": 30,
+    "ksp_type": "preonly",
+    "pc_type": "lu",
+}
+
+
+class ConvergenceError(RuntimeError):
+    """The solve failed; ``reached`` is the load factor (or time) of the last good state."""
+
+    def __init__(self, message, reached):
+        super().__init__(message)
+        self.reached = reached
+
+
+def set_default_options(prefix: str, defaults: dict):
+    """Put defaults into the options database unless the user already set them."""
+    opts = PETSc.Options()
+    for k, v in defaults.items():
+        if not opts.hasName(prefix + k):
+            opts[prefix + k] = v
+
+
+class StaticSolver:
+    """Newton-Raphson with adaptive load stepping for a BeamModel."""
+
+    def __init__(self, model, linear=False, prefix=PREFIX, initial_increment=1.0,
+                 min_increment=1e-4, max_increment=1.0, easy_iterations=6):
+        self.model = model
+        model.compile()
+        self.linear = linear
+        self.initial_increment = initial_increment
+        self.min_increment = min_increment
+        self.max_increment = max_increment
+        self.easy_iterations = easy_iterations
+        set_default_options(prefix, DEFAULTS)
+        self.A = fem_petsc.create_matrix(model.tangent)
+        self.b = fem_petsc.create_vector(model.V)
+        self.x = fem_petsc.create_vector(model.V)
+        self.snes = PETSc.SNES().create(model.comm)
+        self.snes.setOptionsPrefix(prefix)
+        self.snes.setFunction(self._F, self.b)
+        self.snes.setJacobian(self._J, self.A)
+        self.snes.setFromOptions()
+        if linear:
+            self.snes.setType("ksponly")
+        self.iterations = []  # Newton iterations per accepted load step
+        self._bc_target = model.bc_values.x.array.copy()
+
+    def _update_q(self, x):
+        q = self.model.q
+        x.copy(q.x.petsc_vec)
+        q.x.scatter_forward()
+
+    def _F(self, snes, x, b):
+        m = self.model
+        self._update_q(x)
+        with b.localForm() as bl:
+            bl.set(0.0)
+        fem_petsc.assemble_vector(b, m.residual)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        b.axpy(-float(m.load_factor.value), m.point_forces)
+        fem_petsc.set_bc(b, m.bcs, x, -1.0)
+
+    def _J(self, snes, x, A, P):
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self.model.tangent, self.model.bcs)
+        A.assemble()
+
+    def _newton(self, lam) -> bool:
+        m = self.model
+        m.load_factor.value = lam
+        if len(m.fixed_dofs):
+            # prescribed coordinates ramp with the load factor from the reference
+            d = m.fixed_dofs
+            m.bc_values.x.array[d] = m.q0.x.array[d] + lam * (self._bc_target[d] - m.q0.x.array[d])
+        self.model.q.x.petsc_vec.copy(self.x)
+        fem_petsc.set_bc(self.x, self.model.bcs)
+        self.snes.solve(None, self.x)
+        ok = self.snes.getConvergedReason() > 0
+        if ok:
+            self._update_q(self.x)
+        return ok
+
+    def solve(self, load_factor: float = 1.0, on_step=None):
+        """Bring the load factor from its current value to ``load_factor``.
+
+        ``on_step(lambda)`` is called after each converged increment.
+        """
+        m = self.model
+        if self.linear:
+            m.q.x.array[:] = m.q0.x.array
+            if not self._newton(load_factor):
+                raise ConvergenceError("linear solve failed", 0.0)
+            self.iterations.append(1)
+            return m.q
+        lam = 0.0 if not hasattr(self, "_lam") else self._lam
+        inc = min(self.initial_increment, load_factor - lam) if load_factor > lam else 0.0
+        saved = m.q.x.array.copy()
+        while lam < load_factor - 1e-14:
+            trial = min(lam + inc, load_factor)
+            if self._newton(trial):
+                lam = trial
+                saved[:] = m.q.x.array
+                its = self.snes.getIterationNumber()
+                self.iterations.append(its)
+                if on_step:
+                    on_step(lam)
+                if its <= self.easy_iterations:
+                    inc = min(inc * 1.5, self.max_increment)
+            else:
+                m.q.x.array[:] = saved
+                inc *= 0.5
+                if inc < self.min_increment:
+                    m.load_factor.value = lam
+                    self._lam = lam
+                    raise ConvergenceError(
+                        f"static solve stopped at load factor {lam:.6g}: Newton failed with "
+                        f"increment {inc * 2:.3g} (reason {self.snes.getConvergedReason()}); try "
+                        f"-{PREFIX}snes_linesearch_type bt, more elements, or a smaller "
+                        "min_increment", lam)
+        self._lam = lam
+        return m.q
+
+    def __del__(self):
+        for o in ("snes", "A", "b", "x"):
+            obj = getattr(self, o, None)
+            if obj is not None:
+                obj.destroy()
+
+
+def as_float(c: fem.Constant) -> float:
+    return float(c.value)
