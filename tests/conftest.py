@@ -1,3 +1,4 @@
+import gc
 import os
 import subprocess
 import sys
@@ -7,6 +8,13 @@ import pytest
 from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True)
+def _collect_garbage():
+    """Free PETSc objects at the same point on every rank (collective destroys)."""
+    yield
+    gc.collect()
 
 
 @pytest.fixture

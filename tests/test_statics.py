@@ -22,6 +22,7 @@ def cantilever(el, nel, force, linear=True, section=SEC, material=TABLE1, L=1.0,
     return m, s
 
 
+@pytest.mark.mpi
 def test_table2_nonlocking_one_element_is_eq40():
     m, _ = cantilever("nonlocking", 1, 1.0)
     ref = an.tip_deflection_nonlocking_1el(1.0, 1.0, TABLE1.E, SEC.I, 0.02)
@@ -29,6 +30,7 @@ def test_table2_nonlocking_one_element_is_eq40():
     assert -m.value(0, 1.0)[1] == pytest.approx(ref, rel=1e-9)
 
 
+@pytest.mark.mpi
 def test_table2_classical_one_element_locks_as_eq39():
     m, _ = cantilever("classical", 1, 1.0)
     d = -m.value(0, 1.0)[1]
@@ -40,6 +42,7 @@ def test_table2_classical_one_element_locks_as_eq39():
     assert 1 - d / an.tip_deflection_euler(1, 1, TABLE1.E, SEC.I) == pytest.approx(0.25, abs=1e-3)
 
 
+@pytest.mark.mpi
 def test_refinement_converges_to_timoshenko_second_order_for_classical():
     timo = an.tip_deflection_timoshenko(1.0, 1.0, TABLE1.E, SEC.I, TABLE1.E / 2, SEC.area)
     errs = []
@@ -64,6 +67,7 @@ def test_thick_beam_timoshenko(el, nel, tol):
     assert -m.value(0, 1.0)[1] == pytest.approx(timo, rel=tol)
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("k", [1, 2, 5, 10])
 def test_elastica_large_deflection(k):
     m, s = cantilever("nonlocking", 8, k * EI, linear=False)

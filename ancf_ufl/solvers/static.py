@@ -15,6 +15,8 @@ geometrically linear solution (SNES type ``ksponly``).
 
 from __future__ import annotations
 
+import weakref
+
 import dolfinx.fem as fem
 import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
@@ -66,8 +68,11 @@ class StaticSolver:
         self.x = fem_petsc.create_vector(model.V)
         self.snes = PETSc.SNES().create(model.comm)
         self.snes.setOptionsPrefix(prefix)
-        self.snes.setFunction(self._F, self.b)
-        self.snes.setJacobian(self._J, self.A)
+        # Callbacks hold the solver weakly: no reference cycle, so the PETSc objects are
+        # freed when the solver goes out of scope, at the same point on every rank.
+        ref = weakref.ref(self)
+        self.snes.setFunction(lambda snes, x, b: ref()._F(snes, x, b), self.b)
+        self.snes.setJacobian(lambda snes, x, A, P: ref()._J(snes, x, A, P), self.A)
         self.snes.setFromOptions()
         if linear:
             self.snes.setType("ksponly")
@@ -148,12 +153,6 @@ class StaticSolver:
                         "min_increment", lam)
         self._lam = lam
         return m.q
-
-    def __del__(self):
-        for o in ("snes", "A", "b", "x"):
-            obj = getattr(self, o, None)
-            if obj is not None:
-                obj.destroy()
 
 
 def as_float(c: fem.Constant) -> float:
