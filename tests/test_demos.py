@@ -1,6 +1,7 @@
 """Every demo runs as a user runs it, and its --json holds the numbers it promises."""
 
 import json
+import math
 
 import pytest
 
@@ -37,3 +38,18 @@ def test_thickness_locking_demo(tmp_path):
     d = json.loads(out.read_text())
     assert d["mid_thickness_classical"] == pytest.approx(0.018540, abs=1e-6)
     assert d["mid_thickness_nonlocking"] == pytest.approx(0.02, rel=1e-3)
+
+
+def test_pendulum_demo_short(tmp_path):
+    out = tmp_path / "p.json"
+    p = run_script(["demos/pendulum.py", "--t-end", "0.5", "--elements", "2", "--json", out,
+                    "--figure", tmp_path / "f14.png", "--shapes", tmp_path / "f15.png"])
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert [round(x["t"], 6) for x in d["tip"]] == [0.0, 0.25, 0.5]
+    for k in ("elements", "dt", "steps", "newton_iterations", "wall_time_solve", "wall_time_total"):
+        assert k in d
+    assert d["steps"] == 500 and d["elements"] == 2
+    # the tip stays at distance ~L from the pin (axial strain of a hanging bar ~ 1e-4)
+    for x in d["tip"]:
+        assert math.hypot(x["x"], x["y"]) == pytest.approx(1.0, abs=1e-2)

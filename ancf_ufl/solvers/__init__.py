@@ -1,5 +1,6 @@
 """Static (load-stepped SNES) and dynamic (generalized-alpha) solvers."""
 
+from .dynamic import BeamProblem, GeneralizedAlpha, chung_hulbert
 from .static import ConvergenceError, StaticSolver
 
-__all__ = ["ConvergenceError", "StaticSolver"]
+__all__ = ["BeamProblem", "ConvergenceError", "GeneralizedAlpha", "StaticSolver", "chung_hulbert"]

@@ -1,0 +1,302 @@
+"""Generalized-alpha time integration (Chung & Hulbert 1993) with a SNES solve per step.
+
+Equations of motion (Eq. 32): M a + f_int(q) = f_ext(t), M constant. With
+the spectral radius at infinity rho_inf in [0, 1]:
+
+    alpha_m = (2 rho - 1)/(rho + 1),  alpha_f = rho/(rho + 1),
+    gamma = 1/2 - alpha_m + alpha_f,  beta = (1 - alpha_m + alpha_f)^2 / 4,
+
+and per step, with unknown q_{n+1} (Newmark relations for v, a):
+
+    M [(1-alpha_m) a_{n+1} + alpha_m a_n] + R(q_{n+1-alpha_f}, t_{n+1-alpha_f}) = 0,
+    R = f_int - f_ext,  q_{n+1-alpha_f} = (1-alpha_f) q_{n+1} + alpha_f q_n.
+
+The Jacobian is shift M + K(q_{n+1-alpha_f}), shift = (1-alpha_m)/((1-alpha_f) beta h^2)
+(the residual is divided by 1-alpha_f): one consistent tangent from
+``ufl.derivative``. PETSc's alpha2 TS integrates the same scheme; this loop is
+written out so that the initial acceleration is the consistent one
+(M a_0 = f_ext(0) - f_int(q_0)), the output times are exact, and constraints
+(Dirichlet rows, later multipoint constraints) enter in one place.
+
+Options (prefix ``ancf_dyn_``): ``-ancf_dyn_rho_inf`` (default 0.9 unless given
+in Python), every ``-ancf_dyn_snes_*`` / ``-ancf_dyn_ksp_*`` / ``-ancf_dyn_pc_*``
+option (defaults: Newton, basic line search, rtol 1e-9, atol 1e-7 N, stol 1e-12, LU).
+``-ancf_dyn_snes_lag_jacobian N -ancf_dyn_snes_lag_jacobian_persists`` gives
+modified Newton (the shift is constant at fixed h).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import weakref
+
+import numpy as np
+from petsc4py import PETSc
+
+from .static import ConvergenceError, set_default_options
+
+PREFIX = "ancf_dyn_"
+DEFAULTS = {
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "basic",
+    "snes_rtol": 1e-9,
+    "snes_atol": 1e-7,  # N: round-off of the assembled forces sits near 1e-9
+    "snes_stol": 1e-12,
+    "snes_max_it": 25,
+    "ksp_type": "preonly",
+    "pc_type": "lu",
+}
+
+
+def chung_hulbert(rho_inf: float):
+    """(alpha_m, alpha_f, gamma, beta) in Chung-Hulbert's convention."""
+    if isinstance(rho_inf, bool) or not isinstance(rho_inf, (int, float)) or \
+            not math.isfinite(rho_inf) or not 0.0 <= rho_inf <= 1.0:
+        raise ValueError(f"rho_inf={rho_inf!r}: allowed [0, 1] (1: no numerical damping; "
+                         "0.9 is a common choice)")
+    am = (2 * rho_inf - 1) / (rho_inf + 1)
+    af = rho_inf / (rho_inf + 1)
+    g = 0.5 - am + af
+    b = 0.25 * (1 - am + af) ** 2
+    return am, af, g, b
+
+
+class GeneralizedAlpha:
+    """Generalized-alpha integrator for a problem with the interface of :class:`BeamProblem`.
+
+    ``problem`` provides: ``comm``, ``mass`` (PETSc Mat, rows of constrained
+    DOFs zero), ``residual(q, t, b)`` (f_int - f_ext into b, constrained rows
+    untouched), ``tangent(q, t, A)`` (K into A, identity on constrained
+    rows), ``constrain(x, t, b)`` (b = x - g(t) on constrained rows),
+    ``set_constrained(x, t)`` and ``create_vector()``.
+    """
+
+    def __init__(self, problem, dt: float, rho_inf: float | None = None, prefix=PREFIX):
+        self.p = problem
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt={dt!r}: must be a number > 0 (s), e.g. dt = 1e-3")
+        self.dt = float(dt)
+        opts = PETSc.Options()
+        if rho_inf is None:
+            rho_inf = opts.getReal(prefix + "rho_inf", 0.9)
+        self.rho_inf = rho_inf
+        self.am, self.af, self.gamma, self.beta = chung_hulbert(rho_inf)
+        set_default_options(prefix, DEFAULTS)
+        p = problem
+        self.q, self.v, self.a = p.create_vector(), p.create_vector(), p.create_vector()
+        self.qa = p.create_vector()  # q at the alpha_f stage
+        self.pred = p.create_vector()
+        self.tmp = p.create_vector()
+        self.b = p.create_vector()
+        self.x = p.create_vector()
+        self.J = p.create_matrix()
+        self.snes = PETSc.SNES().create(p.comm)
+        self.snes.setOptionsPrefix(prefix)
+        ref = weakref.ref(self)
+        self.snes.setFunction(lambda s, x, b: ref()._F(s, x, b), self.b)
+        self.snes.setJacobian(lambda s, x, A, P: ref()._J(s, x, A, P), self.J)
+        self.snes.setFromOptions()
+        self.t = 0.0
+        self.steps = 0
+        self.newton_iterations = 0
+        self.wall_time_solve = 0.0
+
+    # -- state -----------------------------------------------------------
+    def set_initial_state(self, q0, v0=None, t0=0.0):
+        """q0, v0: PETSc Vecs (v0 = 0 if None); a0 from M a0 = -R(q0, t0)."""
+        q0.copy(self.q)
+        if v0 is None:
+            self.v.set(0.0)
+        else:
+            v0.copy(self.v)
+        self.t = float(t0)
+        self.p.set_constrained(self.q, self.t)
+        # consistent initial acceleration
+        self.b.set(0.0)
+        self.p.residual(self.q, self.t, self.b)
+        self.b.scale(-1.0)
+        Mbc = self.p.mass_with_identity()
+        ksp = PETSc.KSP().create(self.p.comm)
+        ksp.setOperators(Mbc)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        self.p.zero_constrained(self.b)
+        ksp.solve(self.b, self.a)
+        ksp.destroy()
+
+    # -- one step ----------------------------------------------------------
+    def _stage(self, x):
+        """q_alpha = (1-af) x + af q_n; a_{n+1} from Newmark (into tmp)."""
+        h, b = self.dt, self.beta
+        self.qa.axpby(1 - self.af, 0.0, x)
+        self.qa.axpy(self.af, self.q)
+        # a1 = (x - pred)/(beta h^2),  pred = q + h v + h^2 (1/2 - beta) a
+        self.tmp.waxpy(-1.0, self.pred, x)
+        self.tmp.scale(1.0 / (b * h * h))
+
+    def _F(self, snes, x, F):
+        self._stage(x)
+        F.set(0.0)
+        self.p.residual(self.qa, self.t + (1 - self.af) * self.dt, F)
+        # + M [(1-am) a1 + am a0] / (1-af)
+        self.tmp.scale(1 - self.am)
+        self.tmp.axpy(self.am, self.a)
+        self.p.mass.multAdd(self.tmp, F, F)  # rows of constrained DOFs of M are zero
+        F.scale(1.0 / (1 - self.af))
+        self.p.constrain(x, self.t + self.dt, F)
+
+    def _J(self, snes, x, A, P):
+        self._stage(x)
+        self.p.tangent(self.qa, self.t + (1 - self.af) * self.dt, A)
+        shift = (1 - self.am) / ((1 - self.af) * self.beta * self.dt**2)
+        A.axpy(shift / 1.0, self.p.mass, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        # K was assembled at q_alpha: dq_alpha/dx = 1-af, divided out with the residual
+        return None
+
+    def step(self):
+        """Advance by dt; raises ConvergenceError (state unchanged) if Newton fails."""
+        h, b, g = self.dt, self.beta, self.gamma
+        # predictor: pred = q + h v + h^2 (1/2 - beta) a ; initial guess x = pred + beta h^2 a
+        self.pred.waxpy(h, self.v, self.q)
+        self.pred.axpy(h * h * (0.5 - b), self.a)
+        self.x.waxpy(b * h * h, self.a, self.pred)
+        self.p.set_constrained(self.x, self.t + h)
+        t0 = time.perf_counter()
+        self.snes.solve(None, self.x)
+        self.wall_time_solve += time.perf_counter() - t0
+        reason = self.snes.getConvergedReason()
+        its = self.snes.getIterationNumber()
+        if reason <= 0 or not np.isfinite(self.x.norm()):
+            raise ConvergenceError(
+                f"time step failed at t = {self.t:.6g} s (to {self.t + h:.6g} s), SNES reason "
+                f"{reason}: try a smaller dt, rho_inf < 1, or -{PREFIX}snes_linesearch_type bt",
+                self.t)
+        # a1 = (x - pred)/(beta h^2); v1 = v + h((1-gamma) a + gamma a1)
+        a1 = self.tmp
+        a1.waxpy(-1.0, self.pred, self.x)
+        a1.scale(1.0 / (b * h * h))
+        self.v.axpy(h * (1 - g), self.a)
+        self.v.axpy(h * g, a1)
+        a1.copy(self.a)
+        self.x.copy(self.q)
+        self.t += h
+        self.steps += 1
+        self.newton_iterations += its
+
+    def run(self, t_end: float, observe=None, output_times=None):
+        """Step to t_end; observe(t, q, v, a) at each output time (default every step).
+
+        Output times are hit exactly when they are multiples of dt; otherwise
+        the first step at or past each time reports.
+        """
+        outs = None if output_times is None else sorted(float(t) for t in output_times)
+        k = 0
+        if observe is not None and (outs is None or (outs and outs[0] <= self.t + 1e-12)):
+            observe(self.t, self.q, self.v, self.a)
+            k = 1 if outs else 0
+        n = int(round((t_end - self.t) / self.dt))
+        for _ in range(n):
+            self.step()
+            if observe is None:
+                continue
+            if outs is None:
+                observe(self.t, self.q, self.v, self.a)
+            else:
+                while k < len(outs) and outs[k] <= self.t + 1e-9 * self.dt:
+                    observe(self.t, self.q, self.v, self.a)
+                    k += 1
+        return self
+
+
+class BeamProblem:
+    """Adapter: a compiled BeamModel as the problem of :class:`GeneralizedAlpha`.
+
+    ``load(t)`` scales the point forces and moments (default 1); gravity is
+    constant. Forms were compiled once by ``model.compile()``; nothing here
+    builds forms inside the time loop.
+    """
+
+    def __init__(self, model, load=None):
+        import dolfinx.fem as fem
+        import dolfinx.fem.petsc as fem_petsc
+        import ufl
+
+        self._fp = fem_petsc
+        model.compile()
+        self.model = model
+        self.comm = model.comm
+        self.load = load or (lambda t: 1.0)
+        self.mass = fem_petsc.assemble_matrix(model.mass, model.bcs, diag=0.0)
+        self.mass.assemble()
+        self.mass_full = fem_petsc.assemble_matrix(model.mass)
+        self.mass_full.assemble()
+        self._tmp = self.create_vector()
+        rc, ry = ufl.split(model.q)
+        self.gravity_form = None
+        if any(model.gravity):
+            ys, ws = model.section_rule
+            A0, A1 = float(sum(ws)), float(sum(w * y for y, w in zip(ys, ws)))
+            g = ufl.as_vector(model.gravity)
+            self.gravity_form = fem.form(-model.material.rho * (A0 * ufl.dot(g, rc)
+                                                                + A1 * ufl.dot(g, ry)) * ufl.dx)
+
+    def create_vector(self):
+        return self._fp.create_vector(self.model.V)
+
+    def create_matrix(self):
+        return self._fp.create_matrix(self.model.tangent)
+
+    def mass_with_identity(self):
+        if not hasattr(self, "_mass_id"):
+            self._mass_id = self._fp.assemble_matrix(self.model.mass, self.model.bcs, diag=1.0)
+            self._mass_id.assemble()
+        return self._mass_id
+
+    def _set_q(self, x):
+        q = self.model.q
+        x.copy(q.x.petsc_vec)
+        q.x.scatter_forward()
+
+    def residual(self, x, t, b):
+        m = self.model
+        self._set_q(x)
+        lf = float(self.load(t))
+        m.load_factor.value = lf
+        with b.localForm() as bl:
+            bl.set(0.0)
+        self._fp.assemble_vector(b, m.residual)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        b.axpy(-lf, m.point_forces)
+        self._fp.set_bc(b, m.bcs, alpha=0.0)
+
+    def tangent(self, x, t, A):
+        self._set_q(x)
+        self.model.load_factor.value = float(self.load(t))
+        A.zeroEntries()
+        self._fp.assemble_matrix(A, self.model.tangent, self.model.bcs)
+        A.assemble()
+
+    def constrain(self, x, t, b):
+        self._fp.set_bc(b, self.model.bcs, x, -1.0)
+
+    def set_constrained(self, x, t):
+        self._fp.set_bc(x, self.model.bcs)
+
+    def zero_constrained(self, b):
+        self._fp.set_bc(b, self.model.bcs, alpha=0.0)
+
+    # -- energies (for balances) ------------------------------------------------
+    def energies(self, q, v):
+        """(kinetic, strain, gravitational potential) of the state q, v."""
+        import dolfinx.fem as fem
+        from mpi4py import MPI
+
+        self.mass_full.mult(v, self._tmp)
+        T = 0.5 * self._tmp.dot(v)
+        self._set_q(q)
+        U = self.comm.allreduce(fem.assemble_scalar(self.model.energy), op=MPI.SUM)
+        V = 0.0
+        if self.gravity_form is not None:
+            V = self.comm.allreduce(fem.assemble_scalar(self.gravity_form), op=MPI.SUM)
+        return T, U, V

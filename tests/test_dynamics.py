@@ -1,0 +1,171 @@
+"""Generalized-alpha: the scheme's own properties and the flexible pendulum (§6.2)."""
+
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from ancf_ufl import Material
+from ancf_ufl.analytic import rigid_pendulum_period
+from ancf_ufl.solvers import GeneralizedAlpha, chung_hulbert
+
+
+class Oscillator:
+    """m a + k q = 0 with PETSc 1x1 objects: the beam problems' code path at one DOF."""
+
+    def __init__(self, omega):
+        self.comm = MPI.COMM_SELF
+        self.k = omega**2
+        self.mass = self._mat(1.0)
+
+    def _mat(self, v):
+        A = PETSc.Mat().createAIJ([1, 1], nnz=1, comm=self.comm)
+        A.setValue(0, 0, v)
+        A.assemble()
+        return A
+
+    def create_vector(self):
+        return PETSc.Vec().createSeq(1, comm=self.comm)
+
+    def create_matrix(self):
+        return self._mat(0.0)
+
+    def mass_with_identity(self):
+        return self.mass
+
+    def residual(self, x, t, b):
+        b.setValue(0, self.k * x.getValue(0), addv=PETSc.InsertMode.ADD_VALUES)
+        b.assemble()
+
+    def tangent(self, x, t, A):
+        A.setValue(0, 0, self.k)
+        A.assemble()
+
+    def constrain(self, x, t, b):
+        pass
+
+    def set_constrained(self, x, t):
+        pass
+
+    def zero_constrained(self, b):
+        pass
+
+
+def amplification_reference(omega_h, rho):
+    """The scheme's 3x3 amplification matrix of (q, h v, h^2 a), from Chung-Hulbert's equations."""
+    am, af, g, b = chung_hulbert(rho)
+    w2 = omega_h**2
+    # unknowns (q1, v1, a1) in units h = 1
+    L = np.array([[w2 * (1 - af), 0, 1 - am], [1, 0, -b], [0, 1, -g]])
+    R = np.array([[-w2 * af, 0, -am], [1, 1, 0.5 - b], [0, 1, 1 - g]])
+    return np.linalg.solve(L, R)
+
+
+def amplification_measured(omega, h, rho):
+    osc = Oscillator(omega)
+    cols = []
+    for e in np.eye(3):
+        ga = GeneralizedAlpha(osc, dt=h, rho_inf=rho)
+        ga.q.setValue(0, e[0]), ga.v.setValue(0, e[1] / h), ga.a.setValue(0, e[2] / h**2)
+        for v in (ga.q, ga.v, ga.a):
+            v.assemble()
+        ga.step()
+        cols.append([ga.q.getValue(0), ga.v.getValue(0) * h, ga.a.getValue(0) * h**2])
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.5, 0.8, 1.0])
+def test_spectral_radius_at_infinity(rho):
+    A_ref = amplification_reference(1e8, rho)
+    assert max(abs(np.linalg.eigvals(A_ref))) == pytest.approx(rho, abs=1e-4)
+    A = amplification_measured(1e8, 1.0, rho)
+    assert max(abs(np.linalg.eigvals(A))) == pytest.approx(rho, abs=1e-4)
+    np.testing.assert_allclose(A, A_ref, atol=1e-6 * abs(A_ref).max())
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.9, 1.0])
+def test_second_order_and_period_elongation(rho):
+    omega, T = 2 * math.pi, 1.0
+    errs = []
+    for n in (40, 80, 160):
+        h = T / n
+        osc = Oscillator(omega)
+        ga = GeneralizedAlpha(osc, dt=h, rho_inf=rho)
+        q0 = osc.create_vector()
+        q0.setValue(0, 1.0)
+        q0.assemble()
+        ga.set_initial_state(q0)
+        assert ga.a.getValue(0) == pytest.approx(-(omega**2))  # consistent a0
+        qs = []
+        # end at a zero of cos: there the error is first order in the phase error (O(h^2))
+        ga.run(3.25 * T, lambda t, q, v, a: qs.append((t, q.getValue(0))))
+        qs = np.array(qs)
+        errs.append(abs(qs[-1, 1] - math.cos(omega * 3.25 * T)))
+        # period elongation: the principal eigenvalue's phase of the reference matrix
+        lam = np.linalg.eigvals(amplification_reference(omega * h, rho))
+        lam = lam[np.argmax(np.abs(np.imag(lam)))]
+        T_num = 2 * math.pi * h / abs(np.angle(lam))
+        # measured: upward zero crossings of q(t) after the first
+        s = np.sign(qs[:, 1])
+        idx = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
+        tc = [qs[i, 0] - qs[i, 1] * (qs[i + 1, 0] - qs[i, 0]) / (qs[i + 1, 1] - qs[i, 1])
+              for i in idx]
+        T_meas = np.diff(tc).mean()
+        assert T_meas == pytest.approx(T_num, rel=2e-3 * (40 / n) ** 2 + 1e-6)
+    assert math.log2(errs[0] / errs[1]) == pytest.approx(2.0, abs=0.15)
+    assert math.log2(errs[1] / errs[2]) == pytest.approx(2.0, abs=0.15)
+
+
+def _pendulum(**kw):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "pend", Path(__file__).parents[1] / "demos" / "pendulum.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.pendulum(**kw)
+
+
+@pytest.mark.mpi
+def test_pendulum_energy_balance_rho1():
+    r = _pendulum(element="nonlocking", elements=4, dt=1e-3, rho_inf=1.0, t_end=1.0)
+    e = np.array(r["energy"])
+    tot = e[:, 1] + e[:, 2] + e[:, 3]
+    scale = abs(e[:, 3]).max()  # 15.2 J swing
+    assert scale == pytest.approx(7750 * 4e-4 * 9.81 * 0.5, rel=0.1)
+    assert np.abs(tot - tot[0]).max() < 2e-5 * scale
+    assert e[:, 2].max() > 0.1  # the bar really bends: 0.5 J strain energy
+
+
+def test_pendulum_dissipation_rho_below_one_never_gains_energy():
+    r = _pendulum(element="nonlocking", elements=4, dt=1e-3, rho_inf=0.5, t_end=1.0)
+    e = np.array(r["energy"])
+    tot = e[:, 1] + e[:, 2] + e[:, 3]
+    assert np.max(tot - tot[0]) < 1e-6 * abs(e[:, 3]).max()
+
+
+def test_pendulum_convergence_in_time():
+    tips = {dt: _pendulum(element="nonlocking", elements=2, dt=dt, rho_inf=1.0, t_end=0.5)
+            ["tip"][-1] for dt in (4e-3, 2e-3, 1e-3, 2.5e-4)}
+    ref = np.array([tips[2.5e-4]["x"], tips[2.5e-4]["y"]])
+    err = [np.linalg.norm(np.array([tips[d]["x"], tips[d]["y"]]) - ref) for d in (4e-3, 2e-3, 1e-3)]
+    # measured: 2.4e-4, 4.1e-5, 1.9e-5 m; the undamped axial modes (rho_inf = 1) keep the
+    # finest steps short of the asymptotic factor 4
+    assert err[0] > err[1] > err[2]
+    assert err[0] / err[1] > 3.0
+    assert err[2] < 5e-5
+
+
+def test_rigid_limit_quarter_period():
+    """E = 2e12 (1e4 x Table 1): the tip crosses the vertical at T/4 of the rigid bar."""
+    stiff = Material(E=2e12, nu=0.0, rho=7750)
+    r = _pendulum(element="nonlocking", elements=2, dt=1e-3, rho_inf=0.8, t_end=0.6, material=stiff)
+    h = np.array(r["history"])
+    i = np.flatnonzero((h[:-1, 1] > 0) & (h[1:, 1] <= 0))[0]
+    t_cross = h[i, 0] - h[i, 1] * (h[i + 1, 0] - h[i, 0]) / (h[i + 1, 1] - h[i, 1])
+    T = rigid_pendulum_period(1.0, math.pi / 2)
+    assert T == pytest.approx(1.9334, abs=1e-3)
+    assert t_cross == pytest.approx(T / 4, rel=2e-3)
