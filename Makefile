@@ -29,6 +29,7 @@ demo: $(ENVDEP)
 demos: $(ENVDEP)
 	$(PY) demos/cantilever.py --json results/cantilever.json --figure results/cantilever.png
 	$(PY) demos/thickness_locking.py --json results/thickness_locking.json --figure results/thickness_locking.png
+	$(PY) demos/pendulum.py --json results/pendulum.json --figure results/fig14.png --shapes results/fig15.png
 
 bench: $(ENVDEP)
 	@ls benchmarks/*.py >/dev/null 2>&1 && for b in benchmarks/*.py; do $(PY) $$b || exit 1; done || echo "no benchmarks yet"
