@@ -329,6 +329,28 @@ class BeamModel:
         self.point_forces = self._point_force_vector()
         self._compiled = True
 
+    def set_state(self, x: PETSc.Vec):
+        """q <- x (with ghost update)."""
+        x.copy(self.q.x.petsc_vec)
+        self.q.x.scatter_forward()
+
+    def assemble_residual(self, x: PETSc.Vec, b: PETSc.Vec):
+        """b = f_int(x) - lambda f_ext at the current load factor; constrained rows zero."""
+        self.set_state(x)
+        with b.localForm() as bl:
+            bl.set(0.0)
+        fem_petsc.assemble_vector(b, self.residual)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        b.axpy(-float(self.load_factor.value), self.point_forces)
+        fem_petsc.set_bc(b, self.bcs, alpha=0.0)
+
+    def assemble_tangent(self, x: PETSc.Vec, A: PETSc.Mat):
+        """A = K(x), identity on the rows and columns of constrained DOFs."""
+        self.set_state(x)
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self.tangent, self.bcs)
+        A.assemble()
+
     def _point_force_vector(self) -> PETSc.Vec:
         f = fem_petsc.create_vector(self.V)
         f.set(0.0)

@@ -19,13 +19,13 @@ Run:  scripts/inenv python3 demos/cantilever.py [--json out.json] [--figure out.
 """
 
 import argparse
-import json
 import time
 
 import numpy as np
 
 from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection, StaticSolver
 from ancf_ufl import analytic as an
+from ancf_ufl.io import write_json
 
 L, H = 1.0, 0.02
 SEC = RectangularSection(b=0.02, h=H)
@@ -140,20 +140,8 @@ def main(argv=None):
         fig.savefig(args.figure, dpi=120)
         print(f"\nfigure: {args.figure}")
     if args.json:
-        _write_json(args.json, out)
+        write_json(args.json, out)
     return out
-
-
-def _write_json(path, data):
-    import os
-    from pathlib import Path
-
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    tmp = f"{path}.tmp"
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=1)
-    os.replace(tmp, path)  # complete or not at all
-    print(f"json: {path}")
 
 
 if __name__ == "__main__":

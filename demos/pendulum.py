@@ -17,15 +17,13 @@ Run:  scripts/inenv python3 demos/pendulum.py [--element nonlocking|classical|bo
 """
 
 import argparse
-import json
-import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
+from ancf_ufl.io import write_json
 from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
 
 SEC = RectangularSection(b=0.02, h=0.02)
@@ -128,11 +126,7 @@ def main(argv=None):
         fig.savefig(args.shapes, dpi=120)
         print(f"figure: {args.shapes}")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        with open(args.json + ".tmp", "w") as f:
-            json.dump(out, f, indent=1)
-        os.replace(args.json + ".tmp", args.json)
-        print(f"json: {args.json}")
+        write_json(args.json, out)
     return out
 
 

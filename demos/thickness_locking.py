@@ -25,16 +25,14 @@ Run:  scripts/inenv python3 demos/thickness_locking.py [--json out.json] [--figu
 """
 
 import argparse
-import json
 import math
-import os
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection, StaticSolver
 from ancf_ufl import analytic as an
+from ancf_ufl.io import write_json
 
 L, H, M = 1.0, 0.02, 2.0
 SEC = RectangularSection(b=0.02, h=H)
@@ -124,11 +122,7 @@ def main(argv=None):
         fig.savefig(args.figure, dpi=120)
         print(f"\nfigure: {args.figure}")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        with open(args.json + ".tmp", "w") as f:
-            json.dump(out, f, indent=1)
-        os.replace(args.json + ".tmp", args.json)
-        print(f"json: {args.json}")
+        write_json(args.json, out)
     return out
 
 

@@ -143,3 +143,15 @@ def test_mpc_explicit_dofs_and_snes(comm):
             assert uh.x.array[i] == pytest.approx(0.5 * 2.5 / 2, abs=1e-12)
     for o in (snes, A, b, r, xsol):
         o.destroy()
+
+
+def test_import_fails_clearly_on_wrong_dolfinx():
+    import subprocess
+    import sys
+
+    code = ("import sys, types; m = types.ModuleType('dolfinx'); m.__version__ = '0.10.0'; "
+            "sys.modules['dolfinx'] = m; import ancf_ufl")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode != 0
+    assert "dolfinx 0.10.0 found, but 0.11.x is required" in p.stderr
+    assert "scripts/inenv" in p.stderr

@@ -253,29 +253,13 @@ class BeamProblem:
             self._mass_id.assemble()
         return self._mass_id
 
-    def _set_q(self, x):
-        q = self.model.q
-        x.copy(q.x.petsc_vec)
-        q.x.scatter_forward()
-
     def residual(self, x, t, b):
-        m = self.model
-        self._set_q(x)
-        lf = float(self.load(t))
-        m.load_factor.value = lf
-        with b.localForm() as bl:
-            bl.set(0.0)
-        self._fp.assemble_vector(b, m.residual)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        b.axpy(-lf, m.point_forces)
-        self._fp.set_bc(b, m.bcs, alpha=0.0)
+        self.model.load_factor.value = float(self.load(t))
+        self.model.assemble_residual(x, b)
 
     def tangent(self, x, t, A):
-        self._set_q(x)
         self.model.load_factor.value = float(self.load(t))
-        A.zeroEntries()
-        self._fp.assemble_matrix(A, self.model.tangent, self.model.bcs)
-        A.assemble()
+        self.model.assemble_tangent(x, A)
 
     def constrain(self, x, t, b):
         self._fp.set_bc(b, self.model.bcs, x, -1.0)
@@ -294,7 +278,7 @@ class BeamProblem:
 
         self.mass_full.mult(v, self._tmp)
         T = 0.5 * self._tmp.dot(v)
-        self._set_q(q)
+        self.model.set_state(q)
         U = self.comm.allreduce(fem.assemble_scalar(self.model.energy), op=MPI.SUM)
         V = 0.0
         if self.gravity_form is not None:

@@ -79,25 +79,12 @@ class StaticSolver:
         self.iterations = []  # Newton iterations per accepted load step
         self._bc_target = model.bc_values.x.array.copy()
 
-    def _update_q(self, x):
-        q = self.model.q
-        x.copy(q.x.petsc_vec)
-        q.x.scatter_forward()
-
     def _F(self, snes, x, b):
-        m = self.model
-        self._update_q(x)
-        with b.localForm() as bl:
-            bl.set(0.0)
-        fem_petsc.assemble_vector(b, m.residual)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        b.axpy(-float(m.load_factor.value), m.point_forces)
-        fem_petsc.set_bc(b, m.bcs, x, -1.0)
+        self.model.assemble_residual(x, b)
+        fem_petsc.set_bc(b, self.model.bcs, x, -1.0)  # b = x - g on constrained rows
 
     def _J(self, snes, x, A, P):
-        A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self.model.tangent, self.model.bcs)
-        A.assemble()
+        self.model.assemble_tangent(x, A)
 
     def _newton(self, lam) -> bool:
         m = self.model
@@ -111,7 +98,7 @@ class StaticSolver:
         self.snes.solve(None, self.x)
         ok = self.snes.getConvergedReason() > 0
         if ok:
-            self._update_q(self.x)
+            m.set_state(self.x)
         return ok
 
     def solve(self, load_factor: float = 1.0, on_step=None):
