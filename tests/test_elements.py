@@ -89,8 +89,6 @@ def test_reference_configuration_nodal_values(el):
     n = np.array([-0.6, 0.8])
     for f in m.element.node_fractions(4):
         np.testing.assert_allclose(m.value(0, f, "r", m.q0), bar.point(f), atol=1e-13)
-        if el == "classical" or abs(f * 8 % 2 - 0) > 1e-9:
-            pass
         if el == "nonlocking" and f * 8 % 2 < 1e-9:
             np.testing.assert_allclose(m.value(0, f, "r_y", m.q0), n, atol=1e-13)
     if el == "classical":

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import weakref
 
-import dolfinx.fem as fem
 import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
@@ -140,7 +139,3 @@ class StaticSolver:
                         "min_increment", lam)
         self._lam = lam
         return m.q
-
-
-def as_float(c: fem.Constant) -> float:
-    return float(c.value)
