@@ -22,14 +22,16 @@ test: $(ENVDEP)
 test-mpi: $(ENVDEP)
 	$(INENV) mpirun -n 2 python3 -m pytest -q -m mpi -p no:cacheprovider $(PYTEST_ARGS)
 
-# The main job: until the scissor structure exists, the cantilever verification.
+# The main job: deployment of the paper's 3-SLE scissor array (Fig. 16-18).
 demo: $(ENVDEP)
-	$(PY) demos/cantilever.py --json results/cantilever.json --figure results/cantilever.png
+	$(PY) demos/scissor_deployment.py --json results/scissor_deployment.json --fig17 results/fig17.png --fig18 results/fig18.png
 
 demos: $(ENVDEP)
 	$(PY) demos/cantilever.py --json results/cantilever.json --figure results/cantilever.png
 	$(PY) demos/thickness_locking.py --json results/thickness_locking.json --figure results/thickness_locking.png
 	$(PY) demos/pendulum.py --json results/pendulum.json --figure results/fig14.png --shapes results/fig15.png
+	$(PY) demos/scissor_deployment.py --json results/scissor_deployment.json --fig17 results/fig17.png --fig18 results/fig18.png
+	$(PY) demos/scissor_experiment.py --json results/scissor_experiment.json --figure results/fig20.png
 
 bench: $(ENVDEP)
 	@ls benchmarks/*.py >/dev/null 2>&1 && for b in benchmarks/*.py; do $(PY) $$b || exit 1; done || echo "no benchmarks yet"

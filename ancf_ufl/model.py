@@ -60,6 +60,8 @@ class BeamModel:
         section_points: int = 3,
         gravity=(0.0, 0.0),
         comm=MPI.COMM_WORLD,
+        mesh=None,
+        cell_bar=None,
     ):
         if not bars:
             raise ModelError("bars: a model needs at least one bar")
@@ -84,28 +86,63 @@ class BeamModel:
         self.gravity = g
         self.comm = comm
 
-        pts, cells, owner = bar_mesh_arrays(self.bars)
-        if comm.rank != 0:
-            pts, cells = np.zeros((0, 2)), np.zeros((0, 2), dtype=np.int64)
-        coord_el = ufl.Mesh(_coordinate_element())
-        self.mesh = dolfinx.mesh.create_mesh(comm, cells, coord_el, pts)
+        if mesh is None:
+            pts, cells, owner = bar_mesh_arrays(self.bars)
+            if comm.rank != 0:
+                pts, cells = np.zeros((0, 2)), np.zeros((0, 2), dtype=np.int64)
+            coord_el = ufl.Mesh(_coordinate_element())
+            self.mesh = dolfinx.mesh.create_mesh(comm, cells, coord_el, pts)
+            orig = np.asarray(self.mesh.topology.original_cell_index, dtype=np.int64)
+            self.cell_bar = owner[orig] if len(owner) else owner  # bar of each local cell
+        else:  # e.g. from gmsh (ancf_ufl.gmsh_io): cell_bar from the physical curves
+            self.mesh, self.cell_bar = mesh, np.asarray(cell_bar, dtype=np.int32)
         tdim = self.mesh.topology.dim
         self.mesh.topology.create_connectivity(tdim, 0)
         self.mesh.topology.create_connectivity(0, tdim)
-        orig = np.asarray(self.mesh.topology.original_cell_index, dtype=np.int64)
-        self._orig = orig
-        self._local_of_orig = {int(o): c for c, o in enumerate(orig)}
-        self._bar_first_cell = np.cumsum([0] + [b.elements for b in self.bars])
-        self.cell_bar = owner[orig] if len(owner) else owner  # bar of each local cell
+        self._cell_intervals()
+        self._dof_cache = {}
         self.V = fem.functionspace(self.mesh, self.element.ufl_element())
         self.q = fem.Function(self.V, name="q")
         self.q0 = fem.Function(self.V, name="q0")
         self.t, self.n = frame(self.mesh)
-        self._fixed: dict[int, float] = {}
-        self._forces: list[tuple[np.ndarray, np.ndarray]] = []
+        self._fixed_nodes: dict[tuple, float | None] = {}
+        self._prescribed: dict[tuple, object] = {}
+        self._joints: list[list[tuple]] = []
+        self._joint_names: list[str] = []
+        self._forces: list[tuple[int, float, np.ndarray]] = []
         self._moments: list[tuple[int, float, float]] = []
+        self._line_loads: list[tuple[int, np.ndarray]] = []
+        self.mpc = None
         self._compiled = False
         self._reference_configuration()
+
+    def _cell_intervals(self):
+        """s/L of both vertices of every local cell along its bar; checks orientation."""
+        x = self.mesh.geometry.x[:, :2]
+        gd = self.mesh.geometry.dofmaps[0]
+        n_cells = len(self.cell_bar)
+        self.cell_s = np.zeros((n_cells, 2))
+        for b, bar in enumerate(self.bars):
+            cells = np.flatnonzero(self.cell_bar == b)
+            if not len(cells):
+                continue
+            p = x[gd[cells]]  # (n, 2 vertices, 2)
+            t = bar.tangent
+            s = ((p - np.asarray(bar.p0)) @ t) / bar.length
+            off = np.abs((p - np.asarray(bar.p0)) @ np.array([-t[1], t[0]])).max()
+            if off > 1e-9 * bar.length or np.any(s[:, 1] <= s[:, 0]):
+                raise ModelError(
+                    f"bar {b} ({bar.name or 'unnamed'}): its cells must lie on the segment "
+                    f"{bar.p0} -> {bar.p1} and run from p0 to p1; re-mesh the bar as one "
+                    "straight curve oriented from its start to its end")
+            self.cell_s[cells] = s
+        if self.element.name == "classical":
+            # shared Hermite slopes need equal cell lengths along a bar (see elements.py)
+            for b, bar in enumerate(self.bars):
+                ls = np.diff(self.cell_s[self.cell_bar == b], axis=1)
+                if len(ls) and np.ptp(ls) > 1e-9:
+                    raise ModelError(f"bar {b}: the classical element needs a uniform mesh along "
+                                     "each bar (equal cell lengths); use a uniform subdivision")
 
     # -- nodes and DOFs ---------------------------------------------------
     def _check_bar(self, bar):
@@ -114,11 +151,15 @@ class BeamModel:
             raise ModelError(f"bar={bar!r}: allowed 0..{len(self.bars) - 1}")
         return int(bar)
 
-    def node_entity(self, bar: int, fraction: float):
-        """(original cell index, local entity name) of the node at s/L = fraction."""
+    def check_node(self, bar, fraction) -> int:
+        """Index of the node at s/L = fraction of a bar; ModelError if it is no node."""
         bar = self._check_bar(bar)
         nel = self.bars[bar].elements
         fr = self.element.node_fractions(nel)
+        try:
+            fraction = float(fraction)
+        except (TypeError, ValueError):
+            raise ModelError(f"node s/L={fraction!r}: must be a number in [0, 1]") from None
         m = int(np.argmin(np.abs(fr - fraction)))
         if abs(fr[m] - fraction) > 1e-9:
             raise ModelError(
@@ -126,29 +167,44 @@ class BeamModel:
                 f"{nel} elements (nodes at s/L = {', '.join(f'{f:g}' for f in fr)}); choose the "
                 "element count so that joints fall on nodes"
             )
-        per = 2 if self.element.name == "nonlocking" else 1
-        e, rem = divmod(m, per)
-        first = int(self._bar_first_cell[bar])
-        if rem == 1:
-            return first + e, "interior"
-        if e == nel:
-            return first + nel - 1, "v1"
-        return first + e, "v0"
+        return m
+
+    def node_entity(self, bar: int, fraction: float):
+        """(local cell, local entity "v0" | "v1" | "interior") of a node; cell None off-rank."""
+        self.check_node(bar, fraction)
+        bar = int(bar)
+        fraction = float(fraction)
+        sc = self.cell_s
+        mine = np.flatnonzero(self.cell_bar == bar)
+        tol = 1e-9
+        for c in mine:
+            s0, s1 = sc[c]
+            if abs(fraction - s0) < tol:
+                return int(c), "v0"
+            if abs(fraction - s1) < tol:
+                return int(c), "v1"
+            if abs(fraction - 0.5 * (s0 + s1)) < tol:
+                return int(c), "interior"
+        return None, None
 
     def dofs(self, bar: int, fraction: float, kind: str = "r") -> np.ndarray:
         """Local indices (x, y components) of a nodal coordinate; empty off this rank.
 
         kind: "r" (position), "r_x" (reference derivative DOF, l_e * dr/ds) or "r_y".
         """
+        key = (bar, fraction, kind)
+        hit = self._dof_cache.get(key)
+        if hit is not None:
+            return hit
         if kind not in KINDS:
             raise ModelError(f"DOF kind {kind!r}: allowed {list(KINDS)}")
-        cell_o, ent = self.node_entity(bar, fraction)
-        c = self._local_of_orig.get(cell_o)
-        if c is None:
-            return np.zeros(0, dtype=np.int32)
+        c, ent = self.node_entity(bar, fraction)
         lay = self.element.layout()
         sub, table = {"r": (0, lay.centre_value), "r_x": (0, lay.centre_derivative),
                       "r_y": (1, lay.slope_value)}[kind]
+        if c is None:
+            self._dof_cache[key] = np.zeros(0, dtype=np.int32)
+            return self._dof_cache[key]
         local = table[ent]
         if not local:
             raise ModelError(
@@ -157,19 +213,24 @@ class BeamModel:
             )
         cd = self.V.sub(sub).dofmap.cell_dofs(c)
         d = local[0]
-        return np.array([cd[2 * d], cd[2 * d + 1]], dtype=np.int32)
+        out = np.array([cd[2 * d], cd[2 * d + 1]], dtype=np.int32)
+        self._dof_cache[key] = out
+        return out
 
     def _owned(self, dofs):
         n = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
         return dofs[dofs < n]
 
     def value(self, bar, fraction, kind="r", f=None) -> np.ndarray:
-        """The (x, y) value of a nodal coordinate of Function f (default q), on every rank."""
+        """The (x, y) value of a nodal coordinate of f (a Function or a PETSc Vec of the
+        unknowns; default q), on every rank."""
         f = self.q if f is None else f
         d = self._owned(self.dofs(bar, fraction, kind))
         out = np.zeros(2)
         if len(d) == 2:
-            out[:] = f.x.array[d]
+            out[:] = f.array_r[d] if isinstance(f, PETSc.Vec) else f.x.array[d]
+        if self.comm.size == 1:
+            return out
         return self.comm.allreduce(out, op=MPI.SUM)
 
     # -- reference configuration -------------------------------------------
@@ -218,12 +279,16 @@ class BeamModel:
         """
         if value is not None and len(kinds) != 1:
             raise ModelError("fix(..., value=...) prescribes one kind of coordinate at a time")
+        self.check_node(bar, fraction)
         for k in kinds:
-            d = self.dofs(bar, fraction, k)
+            if k not in KINDS:
+                raise ModelError(f"DOF kind {k!r}: allowed {list(KINDS)}")
+            self.dofs(bar, fraction, k)  # the kind must exist at that node
             for c in components:
-                if len(d):
-                    v = self.q0.x.array[d[c]] if value is None else float(value[c])
-                    self._fixed[int(d[c])] = float(v)
+                if c not in (0, 1):
+                    raise ModelError(f"component={c!r}: allowed 0 (x) or 1 (y)")
+                v = None if value is None else float(value[c])
+                self._fixed_nodes[(int(bar), float(fraction), k, int(c))] = v
         self._compiled = False
 
     def clamp(self, bar, fraction):
@@ -234,12 +299,76 @@ class BeamModel:
         """Pinned to the ground: position fixed, slopes free."""
         self.fix(bar, fraction, kinds=("r",))
 
+    def slider(self, bar, fraction, direction):
+        """A slider: the node moves along the global axis ``direction`` ("x" or "y") only."""
+        if direction not in ("x", "y"):
+            raise ModelError(f"slider direction={direction!r}: allowed 'x' or 'y'")
+        self.fix(bar, fraction, kinds=("r",), components=(1 if direction == "x" else 0,))
+
+    def prescribe(self, bar, fraction, component, position):
+        """Prescribed motion: coordinate ``component`` of r at a node equals position(t) (m).
+
+        ``position`` is a callable of time returning the absolute coordinate;
+        a drive such as the experiment's motor and ball screw (paper §7.2).
+        """
+        if not callable(position):
+            raise ModelError("prescribe(..., position): must be a callable t -> coordinate (m)")
+        if component not in (0, 1):
+            raise ModelError(f"component={component!r}: allowed 0 (x) or 1 (y)")
+        self.check_node(bar, fraction)
+        self._prescribed[(int(bar), float(fraction), "r", int(component))] = position
+        self._compiled = False
+
+    def join(self, nodes, name=""):
+        """A pin joint: the positions r of the given (bar, s/L) nodes are equal; slopes free.
+
+        The nodes must coincide in the reference configuration and belong to
+        different bars; a node can be in one joint only.
+        """
+        nodes = [(self._check_bar(b), float(f)) for b, f in nodes]
+        label = name or f"joint {len(self._joints)}"
+        if len(nodes) < 2:
+            raise ModelError(f"{label}: a pin joint needs at least two bar nodes, got {len(nodes)}")
+        for b, f in nodes:
+            self.check_node(b, f)
+        if len({b for b, _ in nodes}) != len(nodes):
+            raise ModelError(f"{label}: each bar may enter a joint once; got bars "
+                             f"{[b for b, _ in nodes]}")
+        p = [self.bars[b].point(f) for b, f in nodes]
+        scale = max(bar.length for bar in self.bars)
+        for (b, f), pi in zip(nodes[1:], p[1:]):
+            d = float(np.linalg.norm(pi - p[0]))
+            if d > 1e-9 * scale:
+                raise ModelError(
+                    f"{label}: node (bar {b}, s/L={f:g}) at {tuple(pi)} is {d:.3g} m from "
+                    f"(bar {nodes[0][0]}, s/L={nodes[0][1]:g}) at {tuple(p[0])}; joined nodes "
+                    "must coincide in the reference configuration")
+        used = {n: k for k, js in enumerate(self._joints) for n in js}
+        for n in nodes:
+            if n in used:
+                raise ModelError(f"{label}: node (bar {n[0]}, s/L={n[1]:g}) is already in "
+                                 f"{self._joint_names[used[n]]}; list all its bars in one joint")
+        self._joints.append(nodes)
+        self._joint_names.append(label)
+        self._compiled = False
+
     def add_force(self, bar, fraction, force):
         """A point force (N) at a node; it scales with the load factor."""
         f = np.asarray(force, dtype=float)
         if f.shape != (2,) or not np.all(np.isfinite(f)):
             raise ModelError(f"force={force!r}: must be 2 finite numbers (Fx, Fy) in N")
-        self._forces.append((self.dofs(bar, fraction, "r"), f))
+        self.check_node(bar, fraction)
+        self._forces.append((int(bar), float(fraction), f))
+        self._compiled = False
+
+    def add_line_load(self, bar, load):
+        """A distributed load (N/m) along the whole of a bar, in global (x, y); scales with
+        the load factor. Its work is the integral of q . r_c over the bar."""
+        f = np.asarray(load, dtype=float)
+        if f.shape != (2,) or not np.all(np.isfinite(f)):
+            raise ModelError(f"line load={load!r}: must be 2 finite numbers (qx, qy) in N/m")
+        self._line_loads.append((self._check_bar(bar), f))
+        self._compiled = False
 
     def add_moment(self, bar, fraction, moment):
         """A point moment (N m, counter-clockwise) at a bar end (s/L = 0 or 1).
@@ -270,7 +399,11 @@ class BeamModel:
             ufl.dx(metadata={"quadrature_degree": 6})
 
     def _external_potential(self, load_factor):
-        """-(work of gravity and moments) as a UFL form, or None if there is none."""
+        """-(work of gravity, line loads and moments) as a UFL form, or None if there is none.
+
+        Only the loads the model has are in the form: a scene assembles only
+        the physics it needs.
+        """
         rc, ry = ufl.split(self.q)
         terms = []
         if any(self.gravity):
@@ -279,12 +412,21 @@ class BeamModel:
             self.g = fem.Constant(self.mesh, np.array(self.gravity))
             terms.append(-self.material.rho * (A0 * ufl.dot(self.g, rc) + A1 * ufl.dot(self.g, ry))
                          * ufl.dx(metadata={"quadrature_degree": 4}))
+        if self._line_loads:
+            cells = np.arange(len(self.cell_bar), dtype=np.int32)
+            ct = dolfinx.mesh.meshtags(self.mesh, self.mesh.topology.dim, cells,
+                                       (self.cell_bar + 1).astype(np.int32))
+            dxb = ufl.Measure("dx", domain=self.mesh, subdomain_data=ct,
+                              metadata={"quadrature_degree": 4})
+            self.line_load_values = fem.Constant(self.mesh, np.array([f for _, f in self._line_loads]))
+            for k, (bar, _) in enumerate(self._line_loads):
+                qk = ufl.as_vector([self.line_load_values[k, 0], self.line_load_values[k, 1]])
+                terms.append(-load_factor * ufl.dot(qk, rc) * dxb(bar + 1))
         if self._moments:
             tdim = self.mesh.topology.dim
             facets, tags, values = [], [], []
             for m, (bar, fr, M) in enumerate(self._moments):
-                cell_o, ent = self.node_entity(bar, fr)
-                c = self._local_of_orig.get(cell_o)
+                c, ent = self.node_entity(bar, fr)
                 if c is not None:
                     v = self.mesh.topology.connectivity(tdim, 0).links(c)[0 if ent == "v0" else 1]
                     facets.append(v)
@@ -303,8 +445,24 @@ class BeamModel:
             return None
         return sum(terms[1:], terms[0])
 
+    def _resolve_supports(self):
+        """Node-level fixes and drives, spread over joints (a fixed pin is fixed for every
+        bar in it), as {(bar, s/L, kind, comp): value | None | callable}."""
+        spec = dict(self._fixed_nodes)
+        spec.update(self._prescribed)
+        self._joint_coupled = {}
+        for j, nodes in enumerate(self._joints):
+            for comp in (0, 1):
+                vals = [spec[(b, f, "r", comp)] for b, f in nodes if (b, f, "r", comp) in spec]
+                if vals:
+                    for b, f in nodes:
+                        spec[(b, f, "r", comp)] = vals[0]
+                self._joint_coupled[(j, comp)] = not vals
+        return spec
+
     def compile(self):
-        """Build and JIT-compile residual, tangent and mass forms (once)."""
+        """Build and JIT-compile residual, tangent and mass forms, the supports and the
+        pin-joint constraint (once)."""
         if self._compiled:
             return
         self.load_factor = fem.Constant(self.mesh, 1.0)
@@ -320,47 +478,161 @@ class BeamModel:
         self.tangent = fem.form(ufl.derivative(R, self.q, du))
         self.energy = fem.form(self.strain_energy_form())
         self.mass = fem.form(self.mass_form())
+        # supports and drives -> Dirichlet DOFs
+        spec = self._resolve_supports()
         self.bc_values = fem.Function(self.V)
         self.bc_values.x.array[:] = self.q0.x.array
-        dofs = np.array(sorted(self._fixed), dtype=np.int32)
-        self.bc_values.x.array[dofs] = [self._fixed[int(d)] for d in dofs]
+        fixed, self._drives = {}, []
+        for (b, f, kind, comp), v in spec.items():
+            d = self.dofs(b, f, kind)
+            if not len(d):
+                continue
+            if callable(v):
+                self._drives.append((int(d[comp]), v))
+                fixed[int(d[comp])] = float(v(0.0))
+            else:
+                fixed[int(d[comp])] = self.q0.x.array[d[comp]] if v is None else v
+        dofs = np.array(sorted(fixed), dtype=np.int32)
+        self.bc_values.x.array[dofs] = [fixed[int(d)] for d in dofs]
         self.fixed_dofs = dofs
         self.bcs = [fem.dirichletbc(self.bc_values, dofs)] if len(dofs) else []
+        # pin joints -> multipoint constraint
+        self.mpc, self.n_slaves = None, 0
+        if self._joints:
+            from .constraints import build_pin_constraint
+
+            self.mpc, self.n_slaves = build_pin_constraint(
+                self, self._joints, lambda j, comp: self._joint_coupled[(j, comp)])
+            W = self.mpc.function_space
+            for c in range(len(self.cell_bar)):  # same local numbering, extra ghosts appended
+                assert np.array_equal(W.dofmap.cell_dofs(c), self.V.dofmap.cell_dofs(c))
+            self._qw = fem.Function(W)
+        self.W = self.V if self.mpc is None else self.mpc.function_space
+        self.n_owned = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
         self.point_forces = self._point_force_vector()
         self._compiled = True
 
+    # -- sizes ---------------------------------------------------------------
+    @property
+    def num_dofs(self) -> int:
+        """Global number of nodal coordinates (before constraints)."""
+        return self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs
+
+    @property
+    def num_dofs_reduced(self) -> int:
+        """Coordinates left after eliminating the pin-joint slaves (Eq. 36); supports not
+        removed (the paper's count)."""
+        self.compile()
+        return self.num_dofs - self.n_slaves
+
+    # -- vectors, matrices, state -------------------------------------------
+    def create_vector(self) -> PETSc.Vec:
+        """A vector in the layout of the (constrained) unknowns."""
+        self.compile()
+        return self._new_vector()
+
+    def _new_vector(self) -> PETSc.Vec:
+        import dolfinx.la.petsc
+
+        return dolfinx.la.petsc.create_vector([(self.W.dofmap.index_map,
+                                                self.W.dofmap.index_map_bs)])
+
+    def create_matrix(self, form=None) -> PETSc.Mat:
+        self.compile()
+        form = self.tangent if form is None else form
+        if self.mpc is None:
+            return fem_petsc.create_matrix(form)
+        import dolfinx_mpc
+
+        A = dolfinx_mpc.assemble_matrix(form, self.mpc, bcs=self.bcs)  # creates the pattern
+        A.zeroEntries()
+        return A
+
+    def assemble_matrix(self, form, A=None, diag=1.0) -> PETSc.Mat:
+        """Condensed (C^T a C) matrix with ``diag`` on Dirichlet and slave rows."""
+        self.compile()
+        if self.mpc is None:
+            if A is None:
+                A = fem_petsc.assemble_matrix(form, self.bcs, diag=diag)
+            else:
+                fem_petsc.assemble_matrix(A, form, self.bcs, diag=diag)
+        else:
+            import dolfinx_mpc
+
+            A = dolfinx_mpc.assemble_matrix(form, self.mpc, bcs=self.bcs, diagval=diag, A=A)
+        A.assemble()
+        return A
+
+    def enforce(self, x: PETSc.Vec, t: float | None = None, values=True):
+        """Make x satisfy the constraints: slaves from masters and, with ``values``,
+        Dirichlet DOFs at their values (drives evaluated at t if given)."""
+        if t is not None:
+            self.update_drives(t)
+        if values and self.bcs:
+            fem_petsc.set_bc(x, self.bcs)
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        if self.mpc is not None:  # masters (possibly ghosts) are current: slaves from them
+            self.mpc.backsubstitution(x)
+
+    def update_drives(self, t: float):
+        """Dirichlet values of prescribed motions at time t."""
+        for d, g in self._drives:
+            self.bc_values.x.array[d] = float(g(t))
+
     def set_state(self, x: PETSc.Vec):
-        """q <- x (with ghost update)."""
-        x.copy(self.q.x.petsc_vec)
+        """q <- x, slaves back-substituted from their masters (ghosts updated)."""
+        if self.mpc is None:
+            x.copy(self.q.x.petsc_vec)
+            self.q.x.scatter_forward()
+            return
+        qw = self._qw
+        x.copy(qw.x.petsc_vec)
+        qw.x.scatter_forward()
+        self.mpc.homogenize(qw)
+        self.mpc.backsubstitution(qw)
+        n = self.n_owned
+        self.q.x.array[:n] = qw.x.array[:n]
         self.q.x.scatter_forward()
 
+    def get_state(self, x: PETSc.Vec):
+        """x <- q (owned entries; ghosts updated)."""
+        with x.localForm() as xl:
+            xl.array[:self.n_owned] = self.q.x.array[:self.n_owned]
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
     def assemble_residual(self, x: PETSc.Vec, b: PETSc.Vec):
-        """b = f_int(x) - lambda f_ext at the current load factor; constrained rows zero."""
+        """b = C^T (f_int(x) - lambda f_ext) at the current load factor; Dirichlet rows zero."""
         self.set_state(x)
         with b.localForm() as bl:
             bl.set(0.0)
-        fem_petsc.assemble_vector(b, self.residual)
+        if self.mpc is None:
+            fem_petsc.assemble_vector(b, self.residual)
+        else:
+            import dolfinx_mpc
+
+            dolfinx_mpc.assemble_vector(self.residual, self.mpc, b)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         b.axpy(-float(self.load_factor.value), self.point_forces)
         fem_petsc.set_bc(b, self.bcs, alpha=0.0)
 
     def assemble_tangent(self, x: PETSc.Vec, A: PETSc.Mat):
-        """A = K(x), identity on the rows and columns of constrained DOFs."""
+        """A = C^T K(x) C, identity on the rows and columns of constrained DOFs."""
         self.set_state(x)
         A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self.tangent, self.bcs)
-        A.assemble()
+        self.assemble_matrix(self.tangent, A)
 
     def _point_force_vector(self) -> PETSc.Vec:
-        f = fem_petsc.create_vector(self.V)
-        f.set(0.0)
-        arr = f.getArray()
-        n_owned = len(arr)
-        for dofs, val in self._forces:
-            for c in range(len(dofs)):
-                if dofs[c] < n_owned:
-                    arr[dofs[c]] += val[c]
-        f.setArray(arr)
+        """Nodal forces; a force on a joined node acts on the joint's master node (C^T f)."""
+        master = {n: js[0] for js in self._joints for n in js}
+        f = self._new_vector()
+        with f.localForm() as fl:
+            fl.set(0.0)
+            for bar, fr, val in self._forces:
+                node = master.get((bar, fr), (bar, fr))
+                d = self.dofs(*node, "r")
+                for c in range(len(d)):
+                    if d[c] < self.n_owned:
+                        fl.array[d[c]] += val[c]
         return f
 
     # -- evaluation -------------------------------------------------------------
@@ -371,6 +643,7 @@ class BeamModel:
         return self.comm.allreduce(fem.assemble_scalar(self.energy), op=MPI.SUM)
 
     def mass_matrix(self) -> PETSc.Mat:
+        """The unconstrained consistent mass matrix (Eq. 25), constant."""
         self.compile()
         M = fem_petsc.assemble_matrix(self.mass)
         M.assemble()

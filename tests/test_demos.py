@@ -53,3 +53,37 @@ def test_pendulum_demo_short(tmp_path):
     # the tip stays at distance ~L from the pin (axial strain of a hanging bar ~ 1e-4)
     for x in d["tip"]:
         assert math.hypot(x["x"], x["y"]) == pytest.approx(1.0, abs=1e-2)
+
+
+def test_scissor_deployment_demo_short(tmp_path):
+    out = tmp_path / "s.json"
+    p = run_script(["demos/scissor_deployment.py", "--t-end", "1.0", "--json", out,
+                    "--fig17", tmp_path / "f17.png", "--fig18", tmp_path / "f18.png"])
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert d["dofs"] == 84 and d["dofs_reduced"] == 70  # 3 SLEs of 26 (Eq. 36) share 8
+    assert [round(r["t"], 6) for r in d["a4"]] == [0.0, 0.5, 1.0]
+    assert [round(r["t"], 6) for r in d["a4_rigid"]] == [0.0, 0.5, 1.0]
+    for f, r in zip(d["a4"], d["a4_rigid"]):
+        assert set(f) == {"t", "x", "y", "vx", "vy", "ax", "ay"}
+        assert abs(f["x"] - r["x"]) < 1e-4 and abs(f["y"] - r["y"]) < 1e-4
+    assert d["hinge_gap_max"] < 1e-13
+    assert d["t_theta_10deg"]["flexible"] is None  # not reached in 1 s
+    assert d["t_theta_10deg"]["rigid"] == pytest.approx(11.33, abs=0.01)
+    for k in ("steps", "newton_iterations", "wall_time_solve", "wall_time_total"):
+        assert k in d
+    assert d["steps"] == 1000
+    assert (tmp_path / "f17.png").stat().st_size > 10_000
+
+
+def test_scissor_experiment_demo_short(tmp_path):
+    out = tmp_path / "e.json"
+    p = run_script(["demos/scissor_experiment.py", "--duration", "4", "--theta-final", "40",
+                    "--dt", "4e-3", "--json", out, "--figure", tmp_path / "f20.png"])
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    # rigid kinematics: P = a4 at x = 3 L cos(theta); from 80 to 40 degrees with L = 0.5
+    expect = 1.5 * (math.cos(math.radians(40)) - math.cos(math.radians(80)))
+    assert d["displacement_x_final_rigid"] == pytest.approx(expect, rel=1e-12)
+    assert d["displacement_x_final"] == pytest.approx(expect, abs=5e-4)
+    assert d["hinge_gap_max"] < 1e-13 and d["stopped"] == "t_end"

@@ -139,3 +139,18 @@ def test_min_increment_failure_reports_load_reached():
     assert "load factor" in str(err.value)
     assert 0.0 <= err.value.reached < 1.0
     assert np.all(np.isfinite(m.q.x.array))
+
+
+@pytest.mark.parametrize("el,nel", [("nonlocking", 8), ("classical", 16)])
+def test_distributed_load_cantilever(el, nel):
+    """Uniform line load q on the Table 1 cantilever: Timoshenko tip deflection
+    q L^4/(8 E I) + q L^2/(2 G A), G = E/2 (nu = 0, no shear factor, as Eq. 40)."""
+    qy = -0.5
+    m = BeamModel([Bar((0, 0), (1, 0), nel)], el, TABLE1, SEC)
+    m.clamp(0, 0.0)
+    m.add_line_load(0, (0.0, qy))
+    StaticSolver(m, linear=True).solve()
+    w = qy / (8 * TABLE1.E * SEC.I) + qy / (2 * (TABLE1.E / 2) * SEC.area)
+    assert m.value(0, 1.0)[1] == pytest.approx(w, rel=2e-3 if el == "classical" else 1e-4)
+    # a transverse load gives no axial displacement in the linear solution
+    assert m.value(0, 1.0)[0] == pytest.approx(1.0, abs=1e-12)

@@ -124,6 +124,9 @@ class GeneralizedAlpha:
         self.p.zero_constrained(self.b)
         ksp.solve(self.b, self.a)
         ksp.destroy()
+        if hasattr(self.p, "complete"):
+            self.p.complete(self.a)
+            self.p.complete(self.v)
 
     # -- one step ----------------------------------------------------------
     def _stage(self, x):
@@ -172,6 +175,7 @@ class GeneralizedAlpha:
                 f"time step failed at t = {self.t:.6g} s (to {self.t + h:.6g} s), SNES reason "
                 f"{reason}: try a smaller dt, rho_inf < 1, or -{PREFIX}snes_linesearch_type bt",
                 self.t)
+        self.p.set_constrained(self.x, self.t + h)  # slaves from the converged masters
         # a1 = (x - pred)/(beta h^2); v1 = v + h((1-gamma) a + gamma a1)
         a1 = self.tmp
         a1.waxpy(-1.0, self.pred, self.x)
@@ -212,9 +216,11 @@ class GeneralizedAlpha:
 class BeamProblem:
     """Adapter: a compiled BeamModel as the problem of :class:`GeneralizedAlpha`.
 
-    ``load(t)`` scales the point forces and moments (default 1); gravity is
-    constant. Forms were compiled once by ``model.compile()``; nothing here
-    builds forms inside the time loop.
+    ``load(t)`` scales the point forces, line loads and moments (default 1);
+    gravity is constant; prescribed motions (``model.prescribe``) set the
+    Dirichlet values at each time. With pin joints every vector and matrix is
+    the condensed one of dolfinx_mpc (Eq. 36). Forms were compiled once by
+    ``model.compile()``; nothing here builds forms inside the time loop.
     """
 
     def __init__(self, model, load=None):
@@ -227,11 +233,11 @@ class BeamProblem:
         self.model = model
         self.comm = model.comm
         self.load = load or (lambda t: 1.0)
-        self.mass = fem_petsc.assemble_matrix(model.mass, model.bcs, diag=0.0)
-        self.mass.assemble()
+        self.mass = model.assemble_matrix(model.mass, diag=0.0)
         self.mass_full = fem_petsc.assemble_matrix(model.mass)
         self.mass_full.assemble()
-        self._tmp = self.create_vector()
+        self._tmp = fem_petsc.create_vector(model.V)
+        self._vfull = fem.Function(model.V)
         rc, ry = ufl.split(model.q)
         self.gravity_form = None
         if any(model.gravity):
@@ -242,15 +248,14 @@ class BeamProblem:
                                                                 + A1 * ufl.dot(g, ry)) * ufl.dx)
 
     def create_vector(self):
-        return self._fp.create_vector(self.model.V)
+        return self.model.create_vector()
 
     def create_matrix(self):
-        return self._fp.create_matrix(self.model.tangent)
+        return self.model.create_matrix()
 
     def mass_with_identity(self):
         if not hasattr(self, "_mass_id"):
-            self._mass_id = self._fp.assemble_matrix(self.model.mass, self.model.bcs, diag=1.0)
-            self._mass_id.assemble()
+            self._mass_id = self.model.assemble_matrix(self.model.mass, diag=1.0)
         return self._mass_id
 
     def residual(self, x, t, b):
@@ -262,24 +267,35 @@ class BeamProblem:
         self.model.assemble_tangent(x, A)
 
     def constrain(self, x, t, b):
+        self.model.update_drives(t)
         self._fp.set_bc(b, self.model.bcs, x, -1.0)
 
     def set_constrained(self, x, t):
-        self._fp.set_bc(x, self.model.bcs)
+        """Dirichlet values at t and slaves from masters."""
+        self.model.enforce(x, t)
+
+    def complete(self, y):
+        """Slaves of a rate vector (v, a) from its masters (pin constraints are homogeneous)."""
+        self.model.enforce(y, values=False)
 
     def zero_constrained(self, b):
         self._fp.set_bc(b, self.model.bcs, alpha=0.0)
 
     # -- energies (for balances) ------------------------------------------------
     def energies(self, q, v):
-        """(kinetic, strain, gravitational potential) of the state q, v."""
+        """(kinetic, strain, gravitational potential) of the state q, v (complete vectors)."""
         import dolfinx.fem as fem
         from mpi4py import MPI
 
-        self.mass_full.mult(v, self._tmp)
-        T = 0.5 * self._tmp.dot(v)
-        self.model.set_state(q)
-        U = self.comm.allreduce(fem.assemble_scalar(self.model.energy), op=MPI.SUM)
+        m = self.model
+        n = m.n_owned
+        with v.localForm() as vl:
+            self._vfull.x.array[:n] = vl.array[:n]
+        self._vfull.x.scatter_forward()
+        self.mass_full.mult(self._vfull.x.petsc_vec, self._tmp)
+        T = 0.5 * self._tmp.dot(self._vfull.x.petsc_vec)
+        m.set_state(q)
+        U = self.comm.allreduce(fem.assemble_scalar(m.energy), op=MPI.SUM)
         V = 0.0
         if self.gravity_form is not None:
             V = self.comm.allreduce(fem.assemble_scalar(self.gravity_form), op=MPI.SUM)

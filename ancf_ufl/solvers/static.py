@@ -62,9 +62,9 @@ class StaticSolver:
         self.max_increment = max_increment
         self.easy_iterations = easy_iterations
         set_default_options(prefix, DEFAULTS)
-        self.A = fem_petsc.create_matrix(model.tangent)
-        self.b = fem_petsc.create_vector(model.V)
-        self.x = fem_petsc.create_vector(model.V)
+        self.A = model.create_matrix()
+        self.b = model.create_vector()
+        self.x = model.create_vector()
         self.snes = PETSc.SNES().create(model.comm)
         self.snes.setOptionsPrefix(prefix)
         # Callbacks hold the solver weakly: no reference cycle, so the PETSc objects are
@@ -92,8 +92,8 @@ class StaticSolver:
             # prescribed coordinates ramp with the load factor from the reference
             d = m.fixed_dofs
             m.bc_values.x.array[d] = m.q0.x.array[d] + lam * (self._bc_target[d] - m.q0.x.array[d])
-        self.model.q.x.petsc_vec.copy(self.x)
-        fem_petsc.set_bc(self.x, self.model.bcs)
+        m.get_state(self.x)
+        m.enforce(self.x)
         self.snes.solve(None, self.x)
         ok = self.snes.getConvergedReason() > 0
         if ok:

@@ -1,0 +1,236 @@
+"""Scissor deployable structures (paper §5, §7; Fig. 9, 10, 16).
+
+A scissor-like element (SLE) is two bars, ab and cd, pinned where they
+cross (e, mid-bar). A linear array of n SLEs runs along +X; adjacent SLEs
+are pinned end to end. With the deploy angle theta (each bar's angle with
+the X axis) and bar length L, the joints are
+
+    b_i = ((i-1) L cos(theta), 0),   a_i = ((i-1) L cos(theta), L sin(theta)),
+
+SLE i has the bars a_i -> b_{i+1} and b_i -> a_{i+1}, crossing at e_i. The
+paper's case (§7.1): b1 fixed at the origin, a1 slides along Y (X fixed),
+a constant force F = -0.1 N along Y at a1 deploys the array; tubes
+10 x 10 x 0.4 mm, Table 4 steel; theta0 = 80 degrees.
+
+The geometry goes through gmsh (:mod:`ancf_ufl.gmsh_io`): one physical
+curve per bar, one physical point per joint/support/load point, so the same
+builder can write ``meshes/scissor3.msh`` and a user's framework is loaded
+the same way. Every named point on two or more bars becomes a pin joint
+(dolfinx_mpc, :mod:`ancf_ufl.constraints`).
+
+    array = ScissorArray(n=3)          # the paper's Fig. 16 array
+    array.drive_force(-0.1)            # F at a1 along Y
+    result = deploy(array, dt=1e-3, theta_final=math.radians(5))
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from mpi4py import MPI
+
+from .energy import TABLE4, Material
+from .gmsh_io import build_gmsh_model, locate_points, model_from_gmsh
+from .model import BeamModel, ModelError
+from .bars import Bar
+from .sections import HollowSection, Section
+from .solvers.dynamic import BeamProblem, GeneralizedAlpha
+from .solvers.static import ConvergenceError
+
+PAPER_SECTION = HollowSection(b=0.01, h=0.01, t=0.0004)
+
+
+def _number(name, v, lo, hi, hint, open_lo=True, open_hi=True):
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name}={v!r}: must be a number; {hint}") from None
+    ok = math.isfinite(x) and (x > lo if open_lo else x >= lo) and (x < hi if open_hi else x <= hi)
+    if isinstance(v, bool) or not ok:
+        lb, rb = "(" if open_lo else "[", ")" if open_hi else "]"
+        raise ModelError(f"{name}={v!r}: allowed {lb}{lo:g}, {hi:g}{rb}; {hint}")
+    return x
+
+
+class ScissorArray:
+    """A linear array of ``n`` scissor-like elements as a flexible ANCF model."""
+
+    def __init__(self, n=3, length=1.0, theta0=80.0, section: Section | None = None,
+                 material: Material = TABLE4, elements_per_bar=1, element="nonlocking",
+                 poisson="zero", gravity=(0.0, 0.0), quadrature_degree=None, section_points=3,
+                 comm=MPI.COMM_WORLD, mesh_file=None):
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 100000:
+            raise ModelError(f"n={n!r}: number of SLEs, a whole number >= 1 (the paper: 3)")
+        self.n = int(n)
+        self.length = _number("length", length, 0.0, math.inf, "bar length in m, e.g. 1.0")
+        self.theta0_deg = _number("theta0", theta0, 0.0, 90.0,
+                                  "initial deploy angle in degrees (the paper: 80)")
+        self.theta0 = math.radians(self.theta0_deg)
+        self.section = PAPER_SECTION if section is None else section
+        self.material = material
+        self.gravity = tuple(float(g) for g in gravity)
+        self.comm = comm
+        bars, points = self.geometry(elements_per_bar)
+        if mesh_file is None:
+            bars, points, mesh, cell_bar = model_from_gmsh(
+                comm, builder=lambda: build_gmsh_model(bars, points, "scissor_array"))
+        else:
+            want = points
+            bars, points, mesh, cell_bar = model_from_gmsh(comm, path=mesh_file)
+            scale = self.length
+            bad = [k for k in want if k not in points
+                   or np.linalg.norm(np.subtract(points[k], want[k])) > 1e-9 * scale]
+            if bad:
+                raise ModelError(
+                    f"mesh_file={mesh_file}: its points {', '.join(bad)} are not those of an array "
+                    f"with n={self.n}, length={self.length:g}, theta0={self.theta0_deg:g}; pass the "
+                    "parameters the file was made with (see meshes/README.md)")
+        self.model = BeamModel(bars, element, material, self.section, poisson=poisson,
+                               quadrature_degree=quadrature_degree, section_points=section_points,
+                               gravity=gravity, comm=comm, mesh=mesh, cell_bar=cell_bar)
+        el = self.model.element
+        self.nodes = locate_points(bars, points, lambda k: el.node_fractions(bars[k].elements))
+        self.points = points
+        for name, nodes in self.nodes.items():
+            if len(nodes) >= 2:
+                self.model.join(nodes, name)
+        # supports of the paper's case: b1 fixed, a1 slides along Y
+        self.model.pin(*self.node("b1"))
+        self.model.slider(*self.node("a1"), "y")
+
+    def geometry(self, elements_per_bar):
+        """Bars and named points at theta0."""
+        L, c, s = self.length, math.cos(self.theta0), math.sin(self.theta0)
+
+        def a(i):
+            return ((i - 1) * L * c, L * s)
+
+        def b(i):
+            return ((i - 1) * L * c, 0.0)
+
+        bars, points = [], {}
+        for i in range(1, self.n + 1):
+            bars.append(Bar(a(i), b(i + 1), elements_per_bar, name=f"a{i}b{i + 1}"))
+            bars.append(Bar(b(i), a(i + 1), elements_per_bar, name=f"b{i}a{i + 1}"))
+            points[f"e{i}"] = ((i - 0.5) * L * c, 0.5 * L * s)
+        for i in range(1, self.n + 2):
+            points[f"a{i}"], points[f"b{i}"] = a(i), b(i)
+        return bars, points
+
+    # -- named points ---------------------------------------------------------
+    def node(self, name):
+        """(bar, s/L) of a named point (the joint's first node)."""
+        if name not in self.nodes:
+            raise ModelError(f"point {name!r}: allowed {', '.join(sorted(self.nodes))}")
+        return self.nodes[name][0]
+
+    def position(self, name, f=None):
+        return self.model.value(*self.node(name), "r", f)
+
+    def deploy_angle(self, f=None) -> float:
+        """theta from the chord a1 -> b2 of the first bar (rad)."""
+        a1, b2 = self.position("a1", f), self.position("b2", f)
+        return math.atan2(a1[1] - b2[1], b2[0] - a1[0])
+
+    def hinge_gap(self, f=None) -> float:
+        """Largest distance between nodes of one joint (0 up to round-off)."""
+        gap = 0.0
+        for nodes in self.nodes.values():
+            if len(nodes) < 2:
+                continue
+            p = [self.model.value(b, fr, "r", f) for b, fr in nodes]
+            gap = max(gap, max(float(np.linalg.norm(pi - p[0])) for pi in p[1:]))
+        return gap
+
+    # -- drives ---------------------------------------------------------------
+    def drive_force(self, force_y=-0.1):
+        """Constant force along Y at a1 (paper §7.1: F = -0.1 N)."""
+        self.force_y = float(force_y)
+        self.model.add_force(*self.node("a1"), (0.0, self.force_y))
+
+    def drive_prescribed(self, y_a1):
+        """Prescribed slider motion: a1 at height y_a1(t)[0] (paper §7.2, motor + ball screw)."""
+        self.model.prescribe(*self.node("a1"), 1, lambda t: y_a1(t)[0])
+
+
+def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=None,
+           output_times=None, points=("a2", "a3", "a4"), progress=None):
+    """Deployment dynamics with generalized-alpha until t_end or theta <= theta_final.
+
+    Records, at ``output_times`` (default every 10 ms), position, velocity
+    and acceleration of the named ``points``, theta and the largest hinge
+    gap. The angle is checked every step; the step that passes theta_final
+    ends the run and the crossing time is interpolated linearly. A failed
+    step ends the run too (``result["stopped"]`` says why, the history up to
+    the last good step is kept). Returns a dict of plain lists.
+    """
+    t_start = time.perf_counter()
+    model = array.model
+    problem = BeamProblem(model)
+    ga = GeneralizedAlpha(problem, dt=dt, rho_inf=rho_inf)
+    q0 = model.create_vector()
+    with q0.localForm() as ql:
+        ql.array[:model.n_owned] = model.q0.x.array[:model.n_owned]
+    ga.set_initial_state(q0)
+    q0.destroy()
+    if output_times is None:
+        output_times = np.arange(0.0, t_end + 0.5 * dt, 0.01)
+    outs = sorted(float(t) for t in output_times)
+    hist = {p: [] for p in points}
+    thetas, times, gaps = [], [], []
+    crossings = {}
+    state = {"theta": array.deploy_angle(), "t": 0.0, "k": 0}
+    levels = {"t_theta_10deg": math.radians(10.0)}
+    if theta_final is not None:
+        levels["t_theta_final"] = float(theta_final)
+
+    def record(t, q, v, a):
+        times.append(t)
+        thetas.append(array.deploy_angle(q))
+        gaps.append(array.hinge_gap(q))
+        for p in points:
+            node = array.node(p)
+            r, vel, acc = (model.value(*node, "r", f) for f in (q, v, a))
+            hist[p].append([t, *r, *vel, *acc])
+
+    stopped = "t_end"
+    record(0.0, ga.q, ga.v, ga.a)
+    k = 1 if outs and outs[0] <= 1e-12 else 0
+    n_steps = int(round(t_end / dt))
+    for _ in range(n_steps):
+        try:
+            ga.step()
+        except ConvergenceError as e:
+            stopped = f"diverged: {e}"
+            break
+        th = array.deploy_angle(ga.q)  # ga.q is complete (slaves back-substituted)
+        for key, lev in levels.items():
+            if key not in crossings and th <= lev < state["theta"]:
+                f = (state["theta"] - lev) / (state["theta"] - th)
+                crossings[key] = state["t"] + f * dt
+        state.update(theta=th, t=ga.t)
+        while k < len(outs) and outs[k] <= ga.t + 1e-9 * dt:
+            record(ga.t, ga.q, ga.v, ga.a)
+            k += 1
+        if progress is not None:
+            progress(ga.t, th)
+        if not math.isfinite(th):
+            stopped = f"NaN in the state at t = {ga.t:.6g} s"
+            break
+        if theta_final is not None and th <= theta_final:
+            stopped = "theta_final"
+            if not times or times[-1] < ga.t:
+                record(ga.t, ga.q, ga.v, ga.a)
+            break
+    return {
+        "points": hist, "t": times, "theta": thetas, "hinge_gap": gaps,
+        "t_theta_10deg": crossings.get("t_theta_10deg"),
+        "t_theta_final": crossings.get("t_theta_final"),
+        "stopped": stopped, "t_reached": ga.t, "steps": ga.steps,
+        "newton_iterations": ga.newton_iterations, "wall_time_solve": ga.wall_time_solve,
+        "wall_time_total": time.perf_counter() - t_start,
+        "dofs": model.num_dofs, "dofs_reduced": model.num_dofs_reduced,
+        "dt": dt, "rho_inf": ga.rho_inf,
+    }

@@ -1,0 +1,202 @@
+"""Scissor arrays: pin-joint constraints, DOF counts (Eq. 36), drives, the rigid reference."""
+
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from ancf_ufl import Bar, BeamModel, Material, ModelError
+from ancf_ufl.gmsh_io import FrameworkError, locate_points, model_from_gmsh, write_framework
+from ancf_ufl.rigid import RigidScissorArray, prescribed_kinematics, smooth_step
+from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
+from ancf_ufl.structures import PAPER_SECTION, ScissorArray, deploy
+
+STEEL = Material(E=152e9, nu=0.3, rho=8026.0)
+
+
+def bar_dofs(nel):
+    """Non-locking bar: r_c has 2 vertex values + (value, d/dxi) per element, r_y is P2."""
+    return 2 * (nel + 1 + 2 * nel) + 2 * (2 * nel + 1)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("n,nel", [(1, 1), (3, 1), (3, 2), (2, 3)])
+def test_dof_counts(n, nel):
+    arr = ScissorArray(n=n, elements_per_bar=nel)
+    assert arr.model.num_dofs == 2 * n * bar_dofs(nel)
+    # hinges e_i (2 coordinates each) and the 2(n-1) end-to-end pins
+    assert arr.model.num_dofs_reduced == 2 * n * bar_dofs(nel) - 2 * n - 4 * (n - 1)
+    if (n, nel) == (1, 1):
+        assert arr.model.num_dofs_reduced == 26  # paper Eq. 36: 28 x 28 -> 26 x 26
+
+
+def test_rigid_model_is_consistent():
+    """Lagrange's equation: dM/dtheta by differences, and T = work along the solution."""
+    rig = RigidScissorArray(3, 1.0, STEEL.rho * PAPER_SECTION.area, STEEL.rho * PAPER_SECTION.I,
+                            force_y=-0.1, gravity=(0.3, -0.5))
+    for th in (0.2, 0.9, 1.3):
+        h = 1e-6
+        fd = (rig.mass(th + h) - rig.mass(th - h)) / (2 * h)
+        assert rig.dmass(th) == pytest.approx(fd, rel=1e-7)
+    th0 = math.radians(80)
+    sol = rig.solve(th0, 8.0)
+    for t in (1.0, 4.0, 8.0):
+        th, w, _ = sol.state(t)
+        assert rig.kinetic_energy(th, w) == pytest.approx(rig.work(th, th0), rel=1e-8)
+    # joint kinematics: velocity is the time derivative of position
+    t, dt = 5.0, 1e-5
+    p0 = np.array(sol.joint("a3", t - dt)[0])
+    p1 = np.array(sol.joint("a3", t + dt)[0])
+    assert np.allclose((p1 - p0) / (2 * dt), sol.joint("a3", t)[1], rtol=1e-6, atol=1e-10)
+
+
+def test_flexible_tends_to_rigid_as_E_grows():
+    """One SLE under the paper's force: a2 after 2 s, flexible vs rigid, E and 100 E."""
+    errs = []
+    for E in (152e9, 152e11):
+        arr = ScissorArray(n=1, material=Material(E=E, nu=0.3, rho=8026.0))
+        arr.drive_force(-0.1)
+        res = deploy(arr, dt=1e-3, t_end=2.0, output_times=[2.0], points=("a2",))
+        rig = RigidScissorArray.like(arr, force_y=-0.1).solve(arr.theta0, 2.0)
+        f = np.array(res["points"]["a2"][-1][1:5])
+        r = np.concatenate(rig.joint("a2", 2.0)[:2])
+        errs.append((np.abs(f[:2] - r[:2]).max(), np.abs(f[2:] - r[2:]).max()))
+        assert max(res["hinge_gap"]) < 1e-14
+    (p_soft, v_soft), (p_stiff, v_stiff) = errs
+    assert p_soft < 1e-5 and p_stiff < 2e-7  # measured 2.9e-6 and 8.1e-8
+    assert v_stiff < v_soft / 50  # measured 8.8e-4 -> 4.8e-6
+
+
+def test_energy_balance_of_force_driven_deployment():
+    """rho_inf = 1: kinetic + strain energy = work of F at a1, over 6 s of deployment."""
+    arr = ScissorArray(n=3)
+    arr.drive_force(-0.1)
+    m = arr.model
+    p = BeamProblem(m)
+    ga = GeneralizedAlpha(p, dt=1e-3, rho_inf=1.0)
+    q0 = m.create_vector()
+    m.get_state(q0)
+    ga.set_initial_state(q0)
+    y0 = arr.position("a1")[1]
+    rows = []
+
+    def observe(t, q, v, a):
+        T, U, _ = p.energies(q, v)
+        rows.append((T, U, -0.1 * (arr.position("a1", q)[1] - y0)))
+
+    ga.run(6.0, observe, output_times=[2.0, 4.0, 6.0])
+    for T, U, W in rows:
+        assert W > 1e-4
+        assert T + U == pytest.approx(W, rel=1e-6)  # measured 4e-8
+
+
+def test_stop_at_final_angle_and_lockup():
+    """The run stops at theta_final (the flat lock-up), on time with the rigid model."""
+    arr = ScissorArray(n=3)
+    arr.drive_force(-0.1)
+    res = deploy(arr, dt=2e-3, t_end=30.0, theta_final=math.radians(2.0), points=("a4",),
+                 output_times=[])
+    rig = RigidScissorArray.like(arr, force_y=-0.1)
+    assert res["stopped"] == "theta_final"
+    assert math.degrees(res["theta"][-1]) <= 2.0
+    assert res["t_theta_final"] == pytest.approx(rig.time_to_angle(arr.theta0, math.radians(2.0)),
+                                                 abs=0.02)
+    assert res["t_theta_10deg"] == pytest.approx(rig.time_to_angle(arr.theta0, math.radians(10.0)),
+                                                 abs=0.02)
+    assert max(res["hinge_gap"]) < 1e-13
+    assert all(np.isfinite(res["theta"]))
+
+
+def test_prescribed_slider_motion():
+    """The experiment's drive: a1 follows the profile; the array follows rigid kinematics."""
+    L, T = 0.5, 4.0
+    arr = ScissorArray(n=3, length=L)
+    y0, y1 = L * math.sin(arr.theta0), L * math.sin(math.radians(40))
+
+    def y_a1(t):
+        S, dS, ddS = smooth_step(t, T)
+        return y0 + (y1 - y0) * S, (y1 - y0) * dS, (y1 - y0) * ddS
+
+    arr.drive_prescribed(y_a1)
+    res = deploy(arr, dt=2e-3, t_end=T, points=("a1", "a4"), output_times=[1.0, 2.0, 4.0])
+    state = prescribed_kinematics(RigidScissorArray.like(arr), y_a1)
+    for row in res["points"]["a1"][1:]:
+        assert row[2] == pytest.approx(y_a1(row[0])[0], abs=1e-14)
+        assert row[1] == pytest.approx(0.0, abs=1e-14)
+    rigid = RigidScissorArray.like(arr)
+    for row in res["points"]["a4"][1:]:
+        pos = rigid.joint("a4", *state(row[0]))[0]
+        assert np.allclose(row[1:3], pos, atol=2e-4)  # elastic lag, measured 7e-5 m
+
+
+def test_gmsh_file_round_trip(tmp_path):
+    """The builder's .msh, read back with the tagging convention, gives the same model."""
+    arr = ScissorArray(n=2, elements_per_bar=2)
+    bars, points = arr.geometry(2)
+    path = tmp_path / "s2.msh"
+    write_framework(path, bars, points)
+    MPI.COMM_WORLD.barrier()
+    arr2 = ScissorArray(n=2, elements_per_bar=2, mesh_file=path)
+    assert arr2.model.num_dofs_reduced == arr.model.num_dofs_reduced
+    assert arr2.nodes == arr.nodes
+
+
+def test_bad_geometry_errors():
+    bars = [Bar((0, 0), (1, 0), 1), Bar((0, 1), (1, 1), 1)]
+    with pytest.raises(FrameworkError, match="lies on no bar"):
+        locate_points(bars, {"p": (0.5, 0.5)}, lambda k: np.array([0, 0.5, 1]))
+    with pytest.raises(FrameworkError, match="not a node"):
+        locate_points(bars, {"p": (0.3, 0.0)}, lambda k: np.array([0, 0.5, 1]))
+    m = BeamModel(bars, material=STEEL, section=PAPER_SECTION)
+    with pytest.raises(ModelError, match="must coincide"):
+        m.join([(0, 1.0), (1, 1.0)])
+    with pytest.raises(ModelError, match="at least two"):
+        m.join([(0, 1.0)])
+    # the classical element has no mid-bar node with one element per bar
+    with pytest.raises(FrameworkError, match="not a node"):
+        ScissorArray(n=1, element="classical", elements_per_bar=1)
+    with pytest.raises(ModelError, match="theta0"):
+        ScissorArray(theta0=90.0)
+    with pytest.raises(FrameworkError, match="no physical curves"):
+        model_from_gmsh(MPI.COMM_WORLD, builder=lambda: __import__("gmsh").model.add("empty"))
+
+
+@pytest.mark.mpi
+def test_parallel_deployment_equals_serial():
+    """The same 3-SLE deployment on COMM_WORLD (2 ranks under make test-mpi) and COMM_SELF.
+
+    Newton is converged to round-off here: with the default tolerances the
+    runs differ by the Newton tolerance (measured 8e-8), not by the parallel code.
+    """
+    from petsc4py import PETSc
+
+    opts = PETSc.Options()
+    opts["ancf_dyn_snes_atol"] = 1e-13
+    opts["ancf_dyn_snes_rtol"] = 1e-14
+    out = []
+    for comm in (MPI.COMM_WORLD, MPI.COMM_SELF):
+        arr = ScissorArray(n=3, elements_per_bar=2, comm=comm)
+        arr.drive_force(-0.1)
+        res = deploy(arr, dt=2e-3, t_end=1.0, output_times=[1.0], points=("a2", "a4"))
+        out.append(np.array([res["points"][p][-1] for p in ("a2", "a4")]))
+        assert max(res["hinge_gap"]) < 1e-13
+    del opts["ancf_dyn_snes_atol"], opts["ancf_dyn_snes_rtol"]
+    d = np.abs(out[0] - out[1])
+    assert d[:, 1:3].max() < 1e-12  # positions (measured 1e-13)
+    assert d[:, 3:5].max() < 1e-9  # velocities: round-off / dt
+    assert d[:, 5:7].max() < 1e-6  # accelerations: round-off / (beta dt^2), measured 6e-8
+
+
+@pytest.mark.parametrize("name,length,dofs", [("scissor3_L1_1el.msh", 1.0, 70),
+                                              ("scissor3_L0.5_1el.msh", 0.5, 70),
+                                              ("scissor3_L1_2el.msh", 1.0, 2 * 3 * bar_dofs(2) - 14)])
+def test_shipped_meshes_load(name, length, dofs):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "meshes" / name
+    arr = ScissorArray(n=3, length=length, mesh_file=path)
+    assert arr.model.num_dofs_reduced == dofs
+    assert arr.deploy_angle() == pytest.approx(math.radians(80), rel=1e-12)
+    with pytest.raises(ModelError, match="not those of an array"):
+        ScissorArray(n=3, length=length, theta0=70, mesh_file=path)
