@@ -65,9 +65,12 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--element", default="both", choices=["nonlocking", "classical", "both"])
     p.add_argument("--elements", type=int, default=4)
-    p.add_argument("--dt", type=float, default=1e-3)
-    p.add_argument("--rho-inf", type=float, default=1.0)
-    p.add_argument("--t-end", type=float, default=2.0)
+    p.add_argument("--dt", type=float, default=None,
+                   help="default 1e-3, or the PETSc option -ancf_dyn_dt")
+    p.add_argument("--rho-inf", type=float, default=None,
+                   help="default 1.0, or the PETSc option -ancf_dyn_rho_inf")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="default 2.0, or the PETSc option -ancf_dyn_t_end")
     p.add_argument("--json")
     p.add_argument("--figure", help="Fig. 14: tip X displacement vs time (PNG)")
     p.add_argument("--shapes", help="Fig. 15: deformed shapes at several times (PNG)")
@@ -75,6 +78,11 @@ def main(argv=None):
     from petsc4py import PETSc
 
     PETSc.Options().insertString(" ".join(petsc_args))
+    from ancf_ufl.solvers import time_setting
+
+    args.dt = time_setting("dt", args.dt, 1e-3)
+    args.rho_inf = time_setting("rho_inf", args.rho_inf, 1.0)
+    args.t_end = time_setting("t_end", args.t_end, 2.0)
     t0 = time.perf_counter()
     els = ["nonlocking", "classical"] if args.element == "both" else [args.element]
     runs = {}

@@ -103,10 +103,13 @@ def main(argv=None):
     p.add_argument("--n-sle", type=int, default=3)
     p.add_argument("--elements-per-bar", type=int, default=1)
     p.add_argument("--element", default="nonlocking", choices=["nonlocking", "classical"])
-    p.add_argument("--dt", type=float, default=1e-3)
-    p.add_argument("--rho-inf", type=float, default=0.9)
+    p.add_argument("--dt", type=float, default=None,
+                   help="default 1e-3, or the PETSc option -ancf_dyn_dt")
+    p.add_argument("--rho-inf", type=float, default=None,
+                   help="default 0.9, or the PETSc option -ancf_dyn_rho_inf")
     p.add_argument("--t-end", type=float, default=None,
-                   help="end time (s); default: until theta reaches --theta-final")
+                   help="end time (s); default: until theta reaches --theta-final (or the "
+                   "PETSc option -ancf_dyn_t_end)")
     p.add_argument("--theta-final", type=float, default=5.0, help="final deploy angle (deg)")
     p.add_argument("--json")
     p.add_argument("--fig17")
@@ -115,6 +118,12 @@ def main(argv=None):
     from petsc4py import PETSc
 
     PETSc.Options().insertString(" ".join(petsc_args))
+    from ancf_ufl.solvers import time_setting
+
+    args.dt = time_setting("dt", args.dt, 1e-3)
+    args.rho_inf = time_setting("rho_inf", args.rho_inf, 0.9)
+    if args.t_end is None and PETSc.Options().hasName("ancf_dyn_t_end"):
+        args.t_end = time_setting("t_end", None, 0.0)
     res = run(args.n_sle, args.elements_per_bar, args.element, args.dt, args.rho_inf, args.t_end,
               args.theta_final)
     tip = f"a{args.n_sle + 1}"

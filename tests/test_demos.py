@@ -87,3 +87,14 @@ def test_scissor_experiment_demo_short(tmp_path):
     assert d["displacement_x_final_rigid"] == pytest.approx(expect, rel=1e-12)
     assert d["displacement_x_final"] == pytest.approx(expect, abs=5e-4)
     assert d["hinge_gap_max"] < 1e-13 and d["stopped"] == "t_end"
+
+
+def test_pendulum_time_settings_from_petsc_options(tmp_path):
+    """dt, t_end and rho_inf may come from the PETSc options instead of the flags."""
+    out = tmp_path / "p.json"
+    p = run_script(["demos/pendulum.py", "--element", "nonlocking", "--elements", "1", "--json",
+                    out, "-ancf_dyn_dt", "2e-3", "-ancf_dyn_t_end", "0.25",
+                    "-ancf_dyn_rho_inf", "0.5"])
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert d["dt"] == 2e-3 and d["steps"] == 125 and d["rho_inf"] == 0.5

@@ -169,3 +169,105 @@ def test_rigid_limit_quarter_period():
     T = rigid_pendulum_period(1.0, math.pi / 2)
     assert T == pytest.approx(1.9334, abs=1e-3)
     assert t_cross == pytest.approx(T / 4, rel=2e-3)
+
+
+def test_pendulum_convergence_in_space():
+    """Tip at t = 0.5 s with 1, 2, 4 elements against 8 (dt fixed): the error falls."""
+    tips = {n: _pendulum(element="nonlocking", elements=n, dt=1e-3, rho_inf=0.9, t_end=0.5)
+            ["tip"][-1] for n in (1, 2, 4, 8)}
+    ref = np.array([tips[8]["x"], tips[8]["y"]])
+    err = [np.linalg.norm(np.array([tips[n]["x"], tips[n]["y"]]) - ref) for n in (1, 2, 4)]
+    assert err[0] > err[1] > err[2]
+    assert err[2] < 2e-3
+
+
+def test_pendulum_classical_is_stiffer():
+    """The paper's Fig. 14-15 finding: over 2 s the locking element bends less."""
+    runs = {el: _pendulum(element=el, elements=4, dt=1e-3, rho_inf=1.0, t_end=2.0)
+            for el in ("nonlocking", "classical")}
+    umax = {el: np.array(r["energy"])[:, 2].max() for el, r in runs.items()}
+    assert umax["classical"] < 0.85 * umax["nonlocking"]  # measured 0.389 vs 0.529 J
+
+
+def _clamped_bar(nel, rho_inf, dt, t_end, load=1e-3):
+    """Table 1 bar clamped at s = 0, released from the static deflection under a tip load."""
+    from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection, StaticSolver
+    from ancf_ufl.solvers import BeamProblem
+
+    sec = RectangularSection(0.02, 0.02)
+    m = BeamModel([Bar((0, 0), (1, 0), nel)], "nonlocking", TABLE1, sec)
+    m.clamp(0, 0.0)
+    m.add_force(0, 1.0, (0.0, -load))
+    StaticSolver(m).solve()
+    q0 = m.create_vector()
+    m.get_state(q0)
+    p = BeamProblem(m, load=lambda t: 0.0)  # the load is removed at t = 0
+    ga = GeneralizedAlpha(p, dt=dt, rho_inf=rho_inf)
+    ga.set_initial_state(q0)
+    rows = []
+
+    def observe(t, q, v, a):
+        T, U, _ = p.energies(q, v)
+        rows.append((t, m.value(0, 1.0, "r", q)[1], T + U))
+
+    ga.run(t_end, observe)
+    return np.array(rows), sec
+
+
+def test_clamped_bar_free_vibration_frequency_and_energy():
+    """First bending frequency vs Euler-Bernoulli (1.8751^2/(2 pi L^2)) sqrt(EI/rho A);
+    rho_inf = 1 conserves the energy over 10 periods."""
+    from ancf_ufl import TABLE1
+
+    h, sec = _clamped_bar(nel=8, rho_inf=1.0, dt=5e-3, t_end=20.0)
+    f_eb = 1.8751041**2 / (2 * math.pi) * math.sqrt(TABLE1.E * sec.I / (TABLE1.rho * sec.area))
+    y = h[:, 1]
+    up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    tc = h[up, 0] - y[up] * (h[up + 1, 0] - h[up, 0]) / (y[up + 1] - y[up])
+    f = (len(tc) - 1) / (tc[-1] - tc[0])
+    assert len(tc) >= 9
+    # measured -9.7e-4 (8 elements) and -7.9e-4 (4): the shear, rotary inertia and section
+    # stretch of the full ANCF bar lower it below the Euler-Bernoulli value; dt/T = 0.3 %
+    assert f < f_eb
+    assert f == pytest.approx(f_eb, rel=2e-3)
+    assert np.abs(h[:, 2] - h[0, 2]).max() < 1e-6 * h[0, 2]
+
+
+def test_clamped_bar_high_frequencies_decay_for_rho_below_one():
+    """rho_inf = 0 at a step far beyond the highest modes: the energy of the high modes in
+    the released static shape is removed (0.66 % of the total, measured) while rho_inf = 1
+    keeps it; the first mode keeps its amplitude."""
+    h0, _ = _clamped_bar(nel=8, rho_inf=1.0, dt=5e-3, t_end=4.0)
+    h, _ = _clamped_bar(nel=8, rho_inf=0.0, dt=5e-3, t_end=4.0)
+    E, E0 = h[:, 2], h0[:, 2]
+    assert np.abs(E0 - E0[0]).max() < 1e-6 * E0[0]
+    # the physical energy T + U is not the scheme's decaying norm: step-to-step wiggles of
+    # 4e-4 relative are allowed, growth beyond them is not
+    assert E.max() < (1 + 1e-3) * E[0]
+    assert E[-1] < 0.997 * E[0]
+    assert E[-1] <= E[len(E) // 2] * (1 + 1e-6)
+    assert np.abs(h[:, 1]).max() == pytest.approx(np.abs(h0[:, 1]).max(), rel=0.02)
+
+
+def test_adaptive_steps_pendulum():
+    """-ancf_dyn_adapt_tol controls the error: the tip error against a fine fixed-step run
+    falls with the tolerance, the step count grows, output times are hit exactly.
+    (Measured: tol 1e-3, 1e-4, 1e-6 -> 410, 825, 2979 steps, errors 1.2e-4, 1.9e-5, 9e-7 m;
+    on this evenly paced swing a fixed dt = 1e-3 does as well with 500 steps.)"""
+    opts = PETSc.Options()
+    ref = _pendulum(element="nonlocking", elements=2, dt=2.5e-4, rho_inf=0.9, t_end=0.5)
+    tip = lambda r: np.array([r["tip"][-1]["x"], r["tip"][-1]["y"]])  # noqa: E731
+    runs = {}
+    try:
+        for tol in (1e-3, 1e-4, 1e-6):
+            opts["ancf_dyn_adapt_tol"] = tol
+            runs[tol] = _pendulum(element="nonlocking", elements=2, dt=1e-2, rho_inf=0.9,
+                                  t_end=0.5)
+    finally:
+        del opts["ancf_dyn_adapt_tol"]
+    err = {tol: np.linalg.norm(tip(r) - ref_) for tol, r in runs.items() for ref_ in [tip(ref)]}
+    assert err[1e-3] > err[1e-4] > err[1e-6]
+    assert err[1e-6] < 3e-6 and err[1e-3] < 1e-3
+    assert runs[1e-3]["steps"] < runs[1e-4]["steps"] < runs[1e-6]["steps"]
+    for r in runs.values():
+        assert [round(x["t"], 12) for x in r["tip"]] == [0.0, 0.25, 0.5]

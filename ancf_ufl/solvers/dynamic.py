@@ -22,7 +22,10 @@ Options (prefix ``ancf_dyn_``): ``-ancf_dyn_rho_inf`` (default 0.9 unless given
 in Python), every ``-ancf_dyn_snes_*`` / ``-ancf_dyn_ksp_*`` / ``-ancf_dyn_pc_*``
 option (defaults: Newton, basic line search, rtol 1e-9, atol 1e-7 N, stol 1e-12, LU).
 ``-ancf_dyn_snes_lag_jacobian N -ancf_dyn_snes_lag_jacobian_persists`` gives
-modified Newton (the shift is constant at fixed h).
+modified Newton (the shift is constant at fixed h). Adaptive steps in
+:meth:`GeneralizedAlpha.run`: ``-ancf_dyn_adapt_tol TOL`` (allowed local error
+of the coordinates per step, m; off by default), ``-ancf_dyn_dt_min``,
+``-ancf_dyn_dt_max`` (default dt/1e4 and 100 dt).
 """
 
 from __future__ import annotations
@@ -47,6 +50,14 @@ DEFAULTS = {
     "ksp_type": "preonly",
     "pc_type": "lu",
 }
+
+
+def time_setting(name: str, given, default: float, prefix=PREFIX) -> float:
+    """A time-integration setting: the value given (e.g. a command-line flag) if not None,
+    else the PETSc option ``-<prefix><name>`` (dt, t_end, rho_inf), else the default."""
+    if given is not None:
+        return float(given)
+    return PETSc.Options().getReal(prefix + name, default)
 
 
 def chung_hulbert(rho_inf: float):
@@ -99,8 +110,15 @@ class GeneralizedAlpha:
         self.snes.setFromOptions()
         self.t = 0.0
         self.steps = 0
+        self.rejected = 0
         self.newton_iterations = 0
         self.wall_time_solve = 0.0
+        # adaptive steps (run() only): -ancf_dyn_adapt_tol = allowed local error (m)
+        tol = opts.getReal(prefix + "adapt_tol", 0.0)
+        self.adapt_tol = tol if tol > 0 else None
+        self.dt_min = opts.getReal(prefix + "dt_min", self.dt * 1e-4)
+        self.dt_max = opts.getReal(prefix + "dt_max", self.dt * 100)
+        self.err = p.create_vector() if self.adapt_tol else None
 
     # -- state -----------------------------------------------------------
     def set_initial_state(self, q0, v0=None, t0=0.0):
@@ -158,7 +176,14 @@ class GeneralizedAlpha:
         return None
 
     def step(self):
-        """Advance by dt; raises ConvergenceError (state unchanged) if Newton fails."""
+        """Advance by dt; raises ConvergenceError (state unchanged) if Newton fails.
+
+        With adaptive steps (``adapt_tol``) the step is first checked by the
+        Zienkiewicz-Xie local error estimate e = h^2 (beta - 1/6)(a_{n+1} - a_n)
+        (max norm): if |e| > tol the state stays, dt shrinks and False is
+        returned; after an accepted step dt grows or shrinks by
+        0.9 (tol/|e|)^(1/3), within [1/5, 2] and [dt_min, dt_max].
+        """
         h, b, g = self.dt, self.beta, self.gamma
         # predictor: pred = q + h v + h^2 (1/2 - beta) a ; initial guess x = pred + beta h^2 a
         self.pred.waxpy(h, self.v, self.q)
@@ -180,6 +205,16 @@ class GeneralizedAlpha:
         a1 = self.tmp
         a1.waxpy(-1.0, self.pred, self.x)
         a1.scale(1.0 / (b * h * h))
+        grow = None
+        if self.adapt_tol:
+            self.err.waxpy(-1.0, self.a, a1)
+            eta = h * h * abs(b - 1.0 / 6.0) * self.err.norm(PETSc.NormType.INFINITY) / self.adapt_tol
+            grow = min(2.0, max(0.2, 0.9 * (max(eta, 1e-12)) ** (-1.0 / 3.0)))
+            if eta > 1.0 and h > self.dt_min * (1 + 1e-12):
+                self.rejected += 1
+                self.newton_iterations += its
+                self.dt = max(self.dt_min, h * grow)
+                return False
         self.v.axpy(h * (1 - g), self.a)
         self.v.axpy(h * g, a1)
         a1.copy(self.a)
@@ -187,6 +222,9 @@ class GeneralizedAlpha:
         self.t += h
         self.steps += 1
         self.newton_iterations += its
+        if grow is not None:
+            self.dt = min(self.dt_max, max(self.dt_min, h * grow))
+        return True
 
     def run(self, t_end: float, observe=None, output_times=None):
         """Step to t_end; observe(t, q, v, a) at each output time (default every step).
@@ -199,6 +237,8 @@ class GeneralizedAlpha:
         if observe is not None and (outs is None or (outs and outs[0] <= self.t + 1e-12)):
             observe(self.t, self.q, self.v, self.a)
             k = 1 if outs else 0
+        if self.adapt_tol:
+            return self._run_adaptive(t_end, observe, outs, k)
         n = int(round((t_end - self.t) / self.dt))
         for _ in range(n):
             self.step()
@@ -208,6 +248,31 @@ class GeneralizedAlpha:
                 observe(self.t, self.q, self.v, self.a)
             else:
                 while k < len(outs) and outs[k] <= self.t + 1e-9 * self.dt:
+                    observe(self.t, self.q, self.v, self.a)
+                    k += 1
+        return self
+
+
+    def _run_adaptive(self, t_end, observe, outs, k):
+        """Adaptive steps; steps are shortened to land on the output times and t_end."""
+        eps = 1e-12 * max(1.0, abs(t_end))
+        while self.t < t_end - eps:
+            target = t_end if outs is None or k >= len(outs) else min(t_end, outs[k])
+            proposed = self.dt
+            clipped = self.t + proposed > target - eps
+            if clipped:
+                self.dt = target - self.t
+            if not self.step():
+                continue
+            if clipped:
+                self.dt = max(self.dt, min(proposed, self.dt_max))
+                self.t = target  # exactly, not up to round-off
+            if observe is None:
+                continue
+            if outs is None:
+                observe(self.t, self.q, self.v, self.a)
+            else:
+                while k < len(outs) and outs[k] <= self.t + eps:
                     observe(self.t, self.q, self.v, self.a)
                     k += 1
         return self

@@ -8,7 +8,7 @@ the load factor reached (the last converged state stays in ``model.q``).
 Every SNES/KSP setting comes from the PETSc options database under the
 prefix ``ancf_static_`` (e.g. ``-ancf_static_snes_rtol 1e-12``,
 ``-ancf_static_snes_monitor``). Defaults: Newton with a basic line search,
-``snes_rtol=1e-10``, ``snes_atol=1e-9``, ``snes_max_it=30``, direct LU.
+``snes_rtol=1e-10``, ``snes_atol=1e-9``, ``snes_stol=1e-12``, ``snes_max_it=30``, direct LU.
 ``linear=True`` does one Newton step from the reference configuration: the
 geometrically linear solution (SNES type ``ksponly``).
 """
@@ -26,7 +26,7 @@ DEFAULTS = {
     "snes_linesearch_type": "basic",
     "snes_rtol": 1e-10,
     "snes_atol": 1e-9,
-    "snes_stol": 0.0,
+    "snes_stol": 1e-12,  # converged when the update is at round-off (fine meshes)
     "snes_max_it": 30,
     "ksp_type": "preonly",
     "pc_type": "lu",
