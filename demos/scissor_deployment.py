@@ -168,4 +168,8 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main() is not None else 1)
+    try:
+        sys.exit(0 if main() is not None else 1)
+    except ValueError as e:  # bad input (ModelError, FrameworkError, ...): one line, exit 2
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -98,3 +98,14 @@ def test_pendulum_time_settings_from_petsc_options(tmp_path):
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     assert d["dt"] == 2e-3 and d["steps"] == 125 and d["rho_inf"] == 0.5
+
+
+@pytest.mark.parametrize("args,needle", [(["--n-sle", "0"], "n=0"),
+                                         (["--dt", "-1"], "dt=-1.0"),
+                                         (["--rho-inf", "2"], "rho_inf=2.0: allowed [0, 1]")])
+def test_scissor_demo_bad_input_is_one_line(tmp_path, args, needle):
+    out = tmp_path / "bad.json"
+    p = run_script(["demos/scissor_deployment.py", "--t-end", "0.01", "--json", out, *args])
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and needle in p.stderr
+    assert not out.exists()
