@@ -167,6 +167,10 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
     the last good step is kept). Returns a dict of plain lists.
     """
     t_start = time.perf_counter()
+    _number("t_end", t_end, 0.0, math.inf, "end time in s, e.g. 15")
+    if theta_final is not None:
+        _number("theta_final", theta_final, -math.pi / 2, array.theta0,
+                f"final deploy angle in rad, below theta0 = {array.theta0:.4g}")
     model = array.model
     problem = BeamProblem(model)
     ga = GeneralizedAlpha(problem, dt=dt, rho_inf=rho_inf)

@@ -33,6 +33,7 @@ import time
 import numpy as np
 
 from ancf_ufl.io import write_json
+from ancf_ufl.model import ModelError
 from ancf_ufl.rigid import RigidScissorArray
 from ancf_ufl.structures import ScissorArray, deploy
 
@@ -47,6 +48,9 @@ def run(n_sle=3, elements_per_bar=1, element="nonlocking", dt=1e-3, rho_inf=0.9,
     array = ScissorArray(n=n_sle, length=length, theta0=theta0, elements_per_bar=elements_per_bar,
                          element=element, **kw)
     array.drive_force(FORCE_Y)
+    if theta_final_deg is not None and not -90.0 < theta_final_deg < theta0:
+        raise ModelError(f"--theta-final={theta_final_deg:g}: allowed (-90, {theta0:g}) degrees, "
+                         "below the initial angle theta0; e.g. 5")
     th_f = None if theta_final_deg is None else math.radians(theta_final_deg)
     cap = 120.0 if t_end is None else t_end
     points = [f"a{i}" for i in range(2, n_sle + 2)]

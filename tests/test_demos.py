@@ -102,7 +102,8 @@ def test_pendulum_time_settings_from_petsc_options(tmp_path):
 
 @pytest.mark.parametrize("args,needle", [(["--n-sle", "0"], "n=0"),
                                          (["--dt", "-1"], "dt=-1.0"),
-                                         (["--rho-inf", "2"], "rho_inf=2.0: allowed [0, 1]")])
+                                         (["--rho-inf", "2"], "rho_inf=2.0: allowed [0, 1]"),
+                                         (["--theta-final", "85"], "allowed (-90, 80) degrees")])
 def test_scissor_demo_bad_input_is_one_line(tmp_path, args, needle):
     out = tmp_path / "bad.json"
     p = run_script(["demos/scissor_deployment.py", "--t-end", "0.01", "--json", out, *args])
