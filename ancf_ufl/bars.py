@@ -24,6 +24,8 @@ class Bar:
     p1: tuple
     elements: int = 1
     name: str = ""
+    #: element type of this bar ("nonlocking" | "classical"); None: the model's default
+    element: str | None = None
 
     def __post_init__(self):
         for key in ("p0", "p1"):
@@ -41,6 +43,9 @@ class Bar:
                 f"elements per bar={self.elements!r}: must be a whole number >= 1 (default 1, the "
                 "paper's model)"
             )
+        if self.element not in (None, "nonlocking", "classical"):
+            raise ValueError(f"bar {self.name or ''} element={self.element!r}: allowed "
+                             "'nonlocking', 'classical' or None (the model's element)")
         if self.length <= 0:
             raise ValueError(
                 f"bar {self.name or ''}: start and end coincide at {self.p0}; a bar needs length > 0"

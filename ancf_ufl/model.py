@@ -1,4 +1,4 @@
-"""A planar ANCF beam model: bars, one element type, material, section, loads.
+"""A planar ANCF beam model: bars (each with its element type), material, section, loads.
 
 This is the Python API that scene files map to (see docs/api.md)::
 
@@ -66,7 +66,18 @@ class BeamModel:
         if not bars:
             raise ModelError("bars: a model needs at least one bar")
         self.bars = [b if isinstance(b, Bar) else Bar(*b) for b in bars]
-        self.element: BeamElement = element_by_name(element)
+        default = element_by_name(element)
+        #: the element of each bar (Bar.element, or the model's)
+        self.bar_element = [default if b.element is None else element_by_name(b.element)
+                            for b in self.bars]
+        # The space: classical if every bar is classical, else the non-locking one; a
+        # classical bar in the non-locking space is the classical element by constraints
+        # (C1 centre line, linear r_y: ancf_ufl.constraints.classical_rows).
+        names = {e.name for e in self.bar_element}
+        self.element: BeamElement = element_by_name("classical" if names == {"classical"}
+                                                    else "nonlocking")
+        self.classical_bars = [b for b, e in enumerate(self.bar_element)
+                               if e.name == "classical" and self.element.name == "nonlocking"]
         if material is None or section is None:
             raise ModelError("material and section are required, e.g. Material(E=2e8, nu=0, "
                              "rho=7750) and RectangularSection(b=0.02, h=0.02)")
@@ -136,9 +147,11 @@ class BeamModel:
                     f"{bar.p0} -> {bar.p1} and run from p0 to p1; re-mesh the bar as one "
                     "straight curve oriented from its start to its end")
             self.cell_s[cells] = s
-        if self.element.name == "classical":
+        if self.element.name == "classical" or self.classical_bars:
             # shared Hermite slopes need equal cell lengths along a bar (see elements.py)
             for b, bar in enumerate(self.bars):
+                if self.bar_element[b].name != "classical":
+                    continue
                 ls = np.diff(self.cell_s[self.cell_bar == b], axis=1)
                 if len(ls) and np.ptp(ls) > 1e-9:
                     raise ModelError(f"bar {b}: the classical element needs a uniform mesh along "
@@ -155,7 +168,8 @@ class BeamModel:
         """Index of the node at s/L = fraction of a bar; ModelError if it is no node."""
         bar = self._check_bar(bar)
         nel = self.bars[bar].elements
-        fr = self.element.node_fractions(nel)
+        el = self.bar_element[bar]
+        fr = el.node_fractions(nel)
         try:
             fraction = float(fraction)
         except (TypeError, ValueError):
@@ -163,7 +177,7 @@ class BeamModel:
         m = int(np.argmin(np.abs(fr - fraction)))
         if abs(fr[m] - fraction) > 1e-9:
             raise ModelError(
-                f"node at s/L={fraction} of bar {bar}: not a node of a {self.element.name} bar of "
+                f"node at s/L={fraction} of bar {bar}: not a node of a {el.name} bar of "
                 f"{nel} elements (nodes at s/L = {', '.join(f'{f:g}' for f in fr)}); choose the "
                 "element count so that joints fall on nodes"
             )
@@ -498,10 +512,10 @@ class BeamModel:
         self.bcs = [fem.dirichletbc(self.bc_values, dofs)] if len(dofs) else []
         # pin joints -> multipoint constraint
         self.mpc, self.n_slaves = None, 0
-        if self._joints:
-            from .constraints import build_pin_constraint
+        if self._joints or self.classical_bars:
+            from .constraints import build_constraint
 
-            self.mpc, self.n_slaves = build_pin_constraint(
+            self.mpc, self.n_slaves = build_constraint(
                 self, self._joints, lambda j, comp: self._joint_coupled[(j, comp)])
             W = self.mpc.function_space
             for c in range(len(self.cell_bar)):  # same local numbering, extra ghosts appended
@@ -573,6 +587,10 @@ class BeamModel:
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         if self.mpc is not None:  # masters (possibly ghosts) are current: slaves from them
             self.mpc.backsubstitution(x)
+            if values and self._affine.active:
+                with x.localForm() as xl:
+                    self._affine.apply(xl.array)
+                x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
     def update_drives(self, t: float):
         """Dirichlet values of prescribed motions at time t."""
@@ -591,6 +609,8 @@ class BeamModel:
         self.mpc.homogenize(qw)
         self.mpc.backsubstitution(qw)
         n = self.n_owned
+        if self._affine.active:
+            self._affine.apply(qw.x.array)
         self.q.x.array[:n] = qw.x.array[:n]
         self.q.x.scatter_forward()
 

@@ -271,3 +271,27 @@ def test_adaptive_steps_pendulum():
     assert runs[1e-3]["steps"] < runs[1e-4]["steps"] < runs[1e-6]["steps"]
     for r in runs.values():
         assert [round(x["t"], 12) for x in r["tip"]] == [0.0, 0.25, 0.5]
+
+
+def test_per_bar_classical_pendulum_equals_pure_classical():
+    """A classical bar in the non-locking space (by constraints) swings as the pure
+    classical model: the constrained mass and tangent are the classical ones."""
+    from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
+    from ancf_ufl.solvers import BeamProblem
+
+    sec = RectangularSection(0.02, 0.02)
+    tips = []
+    for bars, el in (([Bar((0, 0), (1, 0), 2, element="classical"),
+                       Bar((0, 2), (1, 2), 2)], "nonlocking"),
+                     ([Bar((0, 0), (1, 0), 2)], "classical")):
+        m = BeamModel(bars, el, TABLE1, sec, gravity=(0.0, -9.81))
+        for b in range(len(bars)):
+            m.pin(b, 0.0)
+        ga = GeneralizedAlpha(BeamProblem(m), dt=1e-3, rho_inf=0.9)
+        q0 = m.create_vector()
+        m.get_state(q0)
+        ga.set_initial_state(q0)
+        ga.run(0.3)
+        tips.append(m.value(0, 1.0, "r", ga.q))
+    assert tips[0][1] < -0.3  # it swings
+    assert np.allclose(tips[0], tips[1], rtol=1e-8, atol=1e-10)

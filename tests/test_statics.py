@@ -154,3 +154,34 @@ def test_distributed_load_cantilever(el, nel):
     assert m.value(0, 1.0)[1] == pytest.approx(w, rel=2e-3 if el == "classical" else 1e-4)
     # a transverse load gives no axial displacement in the linear solution
     assert m.value(0, 1.0)[0] == pytest.approx(1.0, abs=1e-12)
+
+
+def _tip(model, bar):
+    return model.value(bar, 1.0)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("nel", [1, 2, 4])
+@pytest.mark.parametrize("linear", [True, False])
+def test_per_bar_element_types(nel, linear):
+    """A classical bar beside a non-locking bar in one model equals the pure models:
+    the classical element is built in the non-locking space by constraints."""
+    P = -1.0 if linear else -2.0 * TABLE1.E * SEC.I  # k = PL^2/EI = 2: large deflection
+    mixed = BeamModel([Bar((0, 0), (1, 0), nel, element="classical"),
+                       Bar((0, 1), (1, 1), nel, element="nonlocking")],
+                      "nonlocking", TABLE1, SEC)
+    for b in (0, 1):
+        mixed.clamp(b, 0.0)
+        mixed.add_force(b, 1.0, (0.0, P))
+    StaticSolver(mixed, linear=linear).solve()
+    pure = {}
+    for el in ("classical", "nonlocking"):
+        m = BeamModel([Bar((0, 0), (1, 0), nel)], el, TABLE1, SEC)
+        m.clamp(0, 0.0)
+        m.add_force(0, 1.0, (0.0, P))
+        StaticSolver(m, linear=linear).solve()
+        pure[el] = m.value(0, 1.0)
+    assert np.allclose(_tip(mixed, 0), pure["classical"], rtol=1e-9, atol=1e-12)
+    assert np.allclose(_tip(mixed, 1) - [0, 1], pure["nonlocking"], rtol=1e-9, atol=1e-12)
+    if linear and nel == 1:
+        assert _tip(mixed, 0)[1] == pytest.approx(-0.093775, rel=1e-6)  # Table 2, locked
