@@ -65,17 +65,32 @@ def _gather_rows(model, rows_local):
 
 
 def pin_rows(model, joints, coupled):
-    """Joint rows: each non-first node's r equals the first node's (coefficient 1)."""
-    n_owned = model.V.dofmap.index_map.size_local * model.V.dofmap.index_map_bs
-    rows = []
+    """Joint rows in global indices: each non-first node's r equals the first node's."""
+    V, comm = model.V, model.comm
+    n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+    # master (global index, owner) per (joint, component), from whichever rank owns it
+    table = {}
     for j, nodes in enumerate(joints):
-        d0 = model.dofs(*nodes[0], "r")
+        d = model.dofs(*nodes[0], "r")
+        for comp in (0, 1):
+            if len(d) and d[comp] < n_owned and coupled(j, comp):
+                g, o = global_dofs(V, d[comp:comp + 1])
+                table[(j, comp)] = (int(g[0]), int(o[0]))
+    master = {}
+    for part in comm.allgather(table):
+        master.update(part)
+    rows = {}
+    for j, nodes in enumerate(joints):
         for node in nodes[1:]:
             d = model.dofs(*node, "r")
             for comp in (0, 1):
-                if coupled(j, comp) and len(d) and len(d0) and d[comp] < n_owned:
-                    rows.append((int(d[comp]), [(int(d0[comp]), 1.0)]))
-    return rows
+                if (j, comp) in master and len(d) and d[comp] < n_owned:
+                    g, o = global_dofs(V, d[comp:comp + 1])
+                    rows[(int(g[0]), int(o[0]))] = [(master[(j, comp)], 1.0)]
+    merged = {}
+    for part in comm.allgather(rows):
+        merged.update(part)
+    return merged
 
 
 def classical_rows(model):
@@ -148,7 +163,7 @@ def build_constraint(model, joints, coupled):
     import dolfinx_mpc
 
     V, comm = model.V, model.comm
-    rows = _gather_rows(model, pin_rows(model, joints, coupled))
+    rows = pin_rows(model, joints, coupled)
     if model.classical_bars:
         rows_ry, chain = classical_rows(model)
         rows.update(_gather_rows(model, rows_ry))
