@@ -32,6 +32,7 @@ demos: $(ENVDEP)
 	$(PY) demos/pendulum.py --json results/pendulum.json --figure results/fig14.png --shapes results/fig15.png
 	$(PY) demos/scissor_deployment.py --json results/scissor_deployment.json --fig17 results/fig17.png --fig18 results/fig18.png
 	$(PY) demos/scissor_experiment.py --json results/scissor_experiment.json --figure results/fig20.png
+	$(PY) demos/thermal_bending.py --json results/thermal_bending.json --figure results/thermal_bending.png
 
 bench: $(ENVDEP)
 	@ls benchmarks/*.py >/dev/null 2>&1 && for b in benchmarks/*.py; do $(PY) $$b || exit 1; done || echo "no benchmarks yet"

@@ -134,7 +134,11 @@ def strain_parts(rc, ry, t):
         E22 = 0.5 * (ufl.dot(ry, ry) - 1.0)
         E12 = 0.5 * ufl.dot(rs, ry)
         if thermal is not None:
-            E11 = E11 - thermal(y)
+            th = thermal(y)
+            e11, e22 = th if isinstance(th, tuple) else (th, None)
+            E11 = E11 - e11
+            if e22 is not None:
+                E22 = E22 - e22
         return E11, E22, E12
 
     return at
@@ -143,8 +147,9 @@ def strain_parts(rc, ry, t):
 def strain_energy_density(rc, ry, t, section_rule, constants, thermal=None):
     """Strain energy per unit length: sum_q w_q W(E(y_q)) (Eq. 28).
 
-    ``thermal(y)``, if given, returns the thermal strain (a UFL expression) to
-    subtract from E11 at height y (see :mod:`ancf_ufl.thermal`).
+    ``thermal(y)``, if given, returns the thermal strain at height y (a UFL
+    expression, subtracted from E11, or a pair (axial, transverse) for E11 and
+    E22; see :mod:`ancf_ufl.thermal`).
     """
     c11, c22, c12, G = constants
     at = strain_parts(rc, ry, t)

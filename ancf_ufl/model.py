@@ -397,6 +397,24 @@ class BeamModel:
         self._moments.append((self._check_bar(bar), float(fraction), float(moment)))
         self._compiled = False
 
+    def add_thermal_strain(self, alpha, mean=0.0, gradient=0.0, transverse=False):
+        """Thermal strain alpha dT, dT = mean + y gradient, in the energy (ancf_ufl.thermal).
+
+        Returns the :class:`ancf_ufl.thermal.ThermalStrain`; call before compile().
+        """
+        from .thermal import ThermalStrain
+
+        self.thermal_strain = ThermalStrain(self, alpha, mean, gradient, transverse)
+        self._compiled = False
+        return self.thermal_strain
+
+    def set_time(self, t: float):
+        """Time-dependent data at time t: prescribed motions and thermal fields."""
+        self.update_drives(t)
+        th = getattr(self, "thermal_strain", None)
+        if th is not None and hasattr(th, "update"):
+            th.update(t)
+
     # -- forms --------------------------------------------------------------
     def strain_energy_form(self, q=None):
         q = self.q if q is None else q

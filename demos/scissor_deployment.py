@@ -27,12 +27,11 @@ Run:  scripts/inenv python3 demos/scissor_deployment.py [--n-sle 3]
 
 import argparse
 import math
-import sys
 import time
 
 import numpy as np
 
-from ancf_ufl.io import write_json
+from ancf_ufl.io import run_main, write_json
 from ancf_ufl.model import ModelError
 from ancf_ufl.rigid import RigidScissorArray
 from ancf_ufl.structures import ScissorArray, deploy
@@ -172,8 +171,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(0 if main() is not None else 1)
-    except ValueError as e:  # bad input (ModelError, FrameworkError, ...): one line, exit 2
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run_main(main)

@@ -24,12 +24,11 @@ Run:  scripts/inenv python3 demos/scissor_experiment.py [--duration 50] [--dt 5e
 
 import argparse
 import math
-import sys
 import time
 
 import numpy as np
 
-from ancf_ufl.io import write_json
+from ancf_ufl.io import run_main, write_json
 from ancf_ufl.rigid import RigidScissorArray, prescribed_kinematics, smooth_step
 from ancf_ufl.structures import ScissorArray, deploy
 
@@ -108,8 +107,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(0 if main() is not None else 1)
-    except ValueError as e:  # bad input (ModelError, FrameworkError, ...): one line, exit 2
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run_main(main)

@@ -110,3 +110,20 @@ def test_scissor_demo_bad_input_is_one_line(tmp_path, args, needle):
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and needle in p.stderr
     assert not out.exists()
+
+
+def test_thermal_bending_demo(tmp_path):
+    """A sudden gradient overshoots to about twice the static thermal deflection; a slow
+    one (tau = 10 T1) follows it; a rigid bar does not move."""
+    out = tmp_path / "th.json"
+    p = run_script(["demos/thermal_bending.py", "--taus", "0,10", "--periods", "2", "--json",
+                    out, "--figure", tmp_path / "th.png"])
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    k = 1.2e-5 * 1000.0
+    assert d["static_tip_y"] == pytest.approx(-(1 - math.cos(k)) / k, rel=1e-12)
+    step, slow = d["cases"]
+    assert 1.85 < step["amplification"] < 2.05  # measured 1.97 (one mode: 2)
+    assert 0.99 < slow["amplification"] < 1.05  # measured 1.010 (one mode: 1.016)
+    assert slow["tip"][-1]["y"] == pytest.approx(d["static_tip_y"], rel=0.02)
+    assert all(r["y"] == 0.0 for r in step["tip_rigid"])

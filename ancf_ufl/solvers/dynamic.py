@@ -325,10 +325,12 @@ class BeamProblem:
 
     def residual(self, x, t, b):
         self.model.load_factor.value = float(self.load(t))
+        self.model.set_time(t)
         self.model.assemble_residual(x, b)
 
     def tangent(self, x, t, A):
         self.model.load_factor.value = float(self.load(t))
+        self.model.set_time(t)
         self.model.assemble_tangent(x, A)
 
     def constrain(self, x, t, b):
