@@ -97,3 +97,26 @@ def test_bad_alpha():
     with pytest.raises(ModelError, match="finite"):
         m.add_thermal_strain(1e-5, mean=float("nan"))
     assert np.isfinite(ALPHA)
+
+
+def test_temperature_as_function_and_ufl_expression():
+    """dT from a dolfinx Function (e.g. a heat solve) and from a UFL expression of s:
+    a linear dT = c s expands the bar by alpha c L^2 / 2 (the stretch is exact)."""
+    import dolfinx.fem as fem
+    import ufl
+
+    c = 100.0  # K/m
+    for kind in ("function", "ufl"):
+        m = bar("nonlocking", 4)
+        m.clamp(0, 0.0)
+        x = ufl.SpatialCoordinate(m.mesh)
+        if kind == "function":
+            T = fem.Function(fem.functionspace(m.mesh, ("Lagrange", 1)))
+            T.interpolate(lambda p: c * p[0])  # exact in P1
+            th = m.add_thermal_strain(ALPHA, mean=T)
+        else:
+            th = m.add_thermal_strain(ALPHA, mean=c * x[0])
+        StaticSolver(m).solve()
+        assert m.value(0, 1.0)[0] == pytest.approx(1 + ALPHA * c / 2, rel=1e-12)
+        assert m.strain_energy() < 1e-18
+        assert th.fields["mean"] is not None
