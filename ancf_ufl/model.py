@@ -722,7 +722,10 @@ class BeamModel:
                 vals[have, :2] = subs[0].eval(p3[have], cells[have])
                 vals[have, 2:] = subs[1].eval(p3[have], cells[have])
             vals = np.where(np.isnan(vals), -np.inf, vals)
-            vals = self.comm.allreduce(vals, op=MPI.MAX)
+            if self.comm.size > 1:  # Allreduce on the buffer (the pickling allreduce cannot MAX arrays)
+                red = np.empty_like(vals)
+                self.comm.Allreduce(vals, red, op=MPI.MAX)
+                vals = red
             out.append((s * bar.length, vals[:, :2], vals[:, 2:]))
         return out
 

@@ -36,8 +36,7 @@ from .gmsh_io import build_gmsh_model, locate_points, model_from_gmsh
 from .model import BeamModel, ModelError
 from .bars import Bar
 from .sections import HollowSection, Section
-from .solvers.dynamic import BeamProblem, GeneralizedAlpha
-from .solvers.static import ConvergenceError
+from .solvers.dynamic import BeamProblem, GeneralizedAlpha, march
 
 PAPER_SECTION = HollowSection(b=0.01, h=0.01, t=0.0004)
 
@@ -199,35 +198,22 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
             r, vel, acc = (model.value(*node, "r", f) for f in (q, v, a))
             hist[p].append([t, *r, *vel, *acc])
 
-    stopped = "t_end"
-    record(0.0, ga.q, ga.v, ga.a)
-    k = 1 if outs and outs[0] <= 1e-12 else 0
-    n_steps = int(round(t_end / dt))
-    for _ in range(n_steps):
-        try:
-            ga.step()
-        except ConvergenceError as e:
-            stopped = f"diverged: {e}"
-            break
+    def after_step(ga):
         th = array.deploy_angle(ga.q)  # ga.q is complete (slaves back-substituted)
         for key, lev in levels.items():
             if key not in crossings and th <= lev < state["theta"]:
                 f = (state["theta"] - lev) / (state["theta"] - th)
                 crossings[key] = state["t"] + f * dt
         state.update(theta=th, t=ga.t)
-        while k < len(outs) and outs[k] <= ga.t + 1e-9 * dt:
-            record(ga.t, ga.q, ga.v, ga.a)
-            k += 1
         if progress is not None:
             progress(ga.t, th)
         if not math.isfinite(th):
-            stopped = f"NaN in the state at t = {ga.t:.6g} s"
-            break
+            return f"NaN in the state at t = {ga.t:.6g} s"
         if theta_final is not None and th <= theta_final:
-            stopped = "theta_final"
-            if not times or times[-1] < ga.t:
-                record(ga.t, ga.q, ga.v, ga.a)
-            break
+            return "theta_final"
+        return None
+
+    stopped = march(ga, t_end, outs, record, after_step)
     return {
         "points": hist, "t": times, "theta": thetas, "hinge_gap": gaps,
         "t_theta_10deg": crossings.get("t_theta_10deg"),

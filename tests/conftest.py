@@ -22,10 +22,14 @@ def comm():
     return MPI.COMM_WORLD
 
 
-def run_script(args, cwd=None, timeout=900):
-    """Run a demo or CLI as a user would; returns CompletedProcess (text)."""
+def script_env():
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.setdefault("MPLBACKEND", "Agg")
-    return subprocess.run([sys.executable, *map(str, args)], cwd=cwd or ROOT, env=env,
+    return env
+
+
+def run_script(args, cwd=None, timeout=900):
+    """Run a demo or CLI as a user would; returns CompletedProcess (text)."""
+    return subprocess.run([sys.executable, *map(str, args)], cwd=cwd or ROOT, env=script_env(),
                           capture_output=True, text=True, timeout=timeout)

@@ -278,6 +278,42 @@ class GeneralizedAlpha:
         return self
 
 
+def march(ga, t_end, output_times, record, after_step=None):
+    """Fixed steps of ``ga`` from its time to t_end; returns why it stopped.
+
+    ``record(t, q, v, a)`` runs at every output time at or after the start
+    (the first step at or past it), ``after_step(ga)`` after every step: a
+    non-empty string it returns stops the run (the state is recorded once
+    more). A failed step stops with "diverged: ..." and the last good state
+    in ``ga``. Returns "t_end", the after_step reason or the divergence.
+    """
+    outs = sorted(float(t) for t in output_times)
+    eps = 1e-9 * ga.dt
+    k = 0
+    while k < len(outs) and outs[k] < ga.t - eps:
+        k += 1
+    last = None
+    if k < len(outs) and outs[k] <= ga.t + eps:
+        record(ga.t, ga.q, ga.v, ga.a)
+        last = ga.t
+        k += 1
+    for _ in range(int(round((t_end - ga.t) / ga.dt))):
+        try:
+            ga.step()
+        except ConvergenceError as e:
+            return f"diverged: {e}"
+        while k < len(outs) and outs[k] <= ga.t + eps:
+            record(ga.t, ga.q, ga.v, ga.a)
+            last = ga.t
+            k += 1
+        reason = after_step(ga) if after_step is not None else None
+        if reason:
+            if last is None or last < ga.t:
+                record(ga.t, ga.q, ga.v, ga.a)
+            return reason
+    return "t_end"
+
+
 class BeamProblem:
     """Adapter: a compiled BeamModel as the problem of :class:`GeneralizedAlpha`.
 

@@ -1,0 +1,261 @@
+"""Scene files (TOML): a model, its loads and drives, a solver and the outputs, checked
+before anything is built.
+
+A scene maps one to one onto the Python API (docs/scenes.md)::
+
+    kind = "scissor_array"          # cantilever | simply_supported | pendulum |
+                                    # scissor_array | framework
+    [geometry]  n = 3, length = 1.0, theta0 = 80      (per kind, see KINDS)
+    [model]     element, elements_per_bar, poisson, quadrature_degree, gravity
+    [material]  preset = "table4"  or  E, nu, rho
+    [section]   type = "hollow" (b, h, t) | "rectangle" (b, h)
+    [loads]     per kind: tip_force, moment, line_load ...
+    [drive]     scissor arrays: type = "force" (force) | "prescribed" (duration, theta_end)
+    [[supports]] / [[forces]]   framework scenes: point = "b1", type = "pin" ...
+    [solver]    type = "static" (linear, increment) | "dynamic" (dt, t_end, rho_inf,
+                theta_final)
+    [output]    every, points, vtx, vtx_every, energies
+    [petsc]     any PETSc option, without the leading dash (prefixes ancf_static_, ancf_dyn_)
+
+Every error names the key, the allowed range and a fix (SceneError, a ValueError).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+class SceneError(ValueError):
+    """A bad scene: the message names the key, the allowed values and a fix."""
+
+
+# (type, default, check) per key; check is (lo, hi) for numbers, a tuple of strings for
+# choices, or None. Required keys have default REQUIRED.
+REQUIRED = object()
+NUM, INT, STR, BOOL, VEC2, LIST = "number", "integer", "string", "true/false", "[x, y]", "list"
+
+COMMON = {
+    "model": {
+        "element": (STR, "nonlocking", ("nonlocking", "classical")),
+        "elements_per_bar": (INT, 1, (1, 100000)),
+        "poisson": (STR, "zero", ("zero", "continuum", "plane_stress", "decoupled")),
+        "quadrature_degree": (INT, None, (1, 30)),
+        "section_points": (INT, 3, (1, 10)),
+        "gravity": (VEC2, [0.0, 0.0], None),
+    },
+    "material": {
+        "preset": (STR, None, ("table1", "table4")),
+        "E": (NUM, None, (0.0, 1e15)),
+        "nu": (NUM, None, (-1.0, 0.5)),
+        "rho": (NUM, None, (0.0, 1e6)),
+    },
+    "section": {
+        "type": (STR, "rectangle", ("rectangle", "hollow")),
+        "b": (NUM, REQUIRED, (0.0, 100.0)),
+        "h": (NUM, REQUIRED, (0.0, 100.0)),
+        "t": (NUM, None, (0.0, 100.0)),
+    },
+    "solver": {
+        "type": (STR, "dynamic", ("static", "dynamic")),
+        "linear": (BOOL, False, None),
+        "dt": (NUM, 1e-3, (0.0, 1e6)),
+        "t_end": (NUM, 1.0, (0.0, 1e9)),
+        "rho_inf": (NUM, 0.9, (0.0, 1.0, "closed")),
+        "theta_final": (NUM, None, (-90.0, 90.0)),
+    },
+    "output": {
+        "every": (NUM, 0.01, (0.0, 1e9)),
+        "points": (LIST, None, None),
+        "vtx": (BOOL, True, None),
+        "vtx_every": (NUM, 0.1, (0.0, 1e9)),
+        "energies": (BOOL, True, None),
+    },
+}
+
+KINDS = {
+    "cantilever": {
+        "geometry": {"length": (NUM, 1.0, (0.0, 1e4))},
+        "loads": {"tip_force": (VEC2, [0.0, -1.0], None), "line_load": (VEC2, None, None)},
+        "points": ("root", "tip"),
+        "solver": "static",
+    },
+    "simply_supported": {
+        "geometry": {"length": (NUM, 1.0, (0.0, 1e4))},
+        "loads": {"moment": (NUM, 2.0, (-1e12, 1e12))},
+        "points": ("left", "mid", "right"),
+        "solver": "static",
+    },
+    "pendulum": {
+        "geometry": {"length": (NUM, 1.0, (0.0, 1e4))},
+        "loads": {},
+        "points": ("pin", "tip"),
+        "solver": "dynamic",
+    },
+    "scissor_array": {
+        "geometry": {"n": (INT, 3, (1, 100000)), "length": (NUM, 1.0, (0.0, 1e4)),
+                     "theta0": (NUM, 80.0, (0.0, 90.0))},
+        "drive": {"type": (STR, "force", ("force", "prescribed")),
+                  "force": (NUM, -0.1, (-1e9, 1e9)),
+                  "duration": (NUM, 50.0, (0.0, 1e9)),
+                  "theta_end": (NUM, 10.0, (0.0, 90.0))},
+        "points": None,  # a1..a_{n+1}, b1..b_{n+1}, e1..e_n
+        "solver": "dynamic",
+    },
+    "framework": {
+        "geometry": {"file": (STR, REQUIRED, None)},
+        "loads": {},
+        "points": None,  # the named points of the file
+        "solver": "dynamic",
+    },
+}
+LIST_TABLES = {
+    "supports": {"point": (STR, REQUIRED, None),
+                 "type": (STR, REQUIRED, ("pin", "clamp", "slider_x", "slider_y"))},
+    "forces": {"point": (STR, REQUIRED, None), "value": (VEC2, REQUIRED, None)},
+}
+
+
+def _closest(word, options):
+    m = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
+    return f"; did you mean {m[0]!r}?" if m else f"; allowed: {', '.join(sorted(options))}"
+
+
+def _check(where, key, value, spec):
+    typ, _, check = spec
+    name = f"{where}.{key}" if where else key
+    if typ in (NUM, INT):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                (typ == INT and not isinstance(value, int)):
+            raise SceneError(f"{name} = {value!r}: must be a{'n integer' if typ == INT else ' number'}")
+        if not math.isfinite(value):
+            raise SceneError(f"{name} = {value!r}: must be finite")
+        if check is not None:
+            lo, hi = check[:2]
+            closed = typ == INT or len(check) > 2
+            if not (lo <= value <= hi if closed else lo < value < hi):
+                br = ("[", "]") if closed else ("(", ")")
+                raise SceneError(f"{name} = {value!r}: allowed {br[0]}{lo:g}, {hi:g}{br[1]}; "
+                                 "change the value in the scene file")
+        return float(value) if typ == NUM else int(value)
+    if typ == STR:
+        if not isinstance(value, str):
+            raise SceneError(f"{name} = {value!r}: must be a string (in quotes)")
+        if isinstance(check, tuple) and value not in check:
+            raise SceneError(f"{name} = {value!r}: not allowed{_closest(value, check)}")
+        return value
+    if typ == BOOL:
+        if not isinstance(value, bool):
+            raise SceneError(f"{name} = {value!r}: must be true or false")
+        return value
+    if typ == VEC2:
+        if not (isinstance(value, list) and len(value) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in value)):
+            raise SceneError(f"{name} = {value!r}: must be two finite numbers, e.g. [0.0, -1.0]")
+        return [float(v) for v in value]
+    if typ == LIST:
+        if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+            raise SceneError(f"{name} = {value!r}: must be a list of point names, e.g. [\"a4\"]")
+        return list(value)
+    raise AssertionError(typ)
+
+
+def _table(where, given, schema):
+    if not isinstance(given, dict):
+        raise SceneError(f"[{where}] must be a table of keys")
+    out = {}
+    for k, v in given.items():
+        if k not in schema:
+            raise SceneError(f"unknown key {where}.{k}{_closest(k, schema)}")
+        out[k] = _check(where, k, v, schema[k])
+    for k, (typ, default, _) in schema.items():
+        if k not in out:
+            if default is REQUIRED:
+                raise SceneError(f"{where}.{k} is required ({typ})")
+            out[k] = default
+    return out
+
+
+@dataclass
+class Scene:
+    kind: str
+    tables: dict
+    petsc: dict = field(default_factory=dict)
+    path: Path | None = None
+    text: str = ""
+
+    def __getitem__(self, key):
+        return self.tables[key]
+
+
+def parse_scene(text: str, path: Path | None = None) -> Scene:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path or 'scene'}: not valid TOML: {e}") from None
+    if "kind" not in raw:
+        raise SceneError(f"kind is required: one of {', '.join(KINDS)}")
+    kind = raw.pop("kind")
+    if kind not in KINDS:
+        raise SceneError(f"kind = {kind!r}: not a scene kind{_closest(str(kind), KINDS)}")
+    spec = KINDS[kind]
+    allowed = set(COMMON) | {k for k in spec if isinstance(spec[k], dict)} | {"petsc"}
+    if kind == "framework":
+        allowed |= set(LIST_TABLES)
+    for k in raw:
+        if k not in allowed:
+            raise SceneError(f"unknown table or key {k!r}{_closest(k, allowed)}")
+    tables = {}
+    for name, schema in COMMON.items():
+        tables[name] = _table(name, raw.get(name, {}), schema)
+    for name in ("geometry", "loads", "drive"):
+        if name in spec:
+            tables[name] = _table(name, raw.get(name, {}), spec[name])
+    for name, schema in LIST_TABLES.items():
+        items = raw.get(name, [])
+        if not isinstance(items, list):
+            raise SceneError(f"{name}: write each entry as [[{name}]]")
+        tables[name] = [_table(f"{name}[{i}]", it, schema) for i, it in enumerate(items)]
+    petsc = raw.get("petsc", {})
+    if not isinstance(petsc, dict):
+        raise SceneError("[petsc] must be a table, e.g. ancf_dyn_snes_monitor = \"\"")
+    for k, v in petsc.items():
+        if isinstance(v, (dict, list)):
+            raise SceneError(f"petsc.{k}: must be a single value")
+    _cross_checks(kind, tables)
+    if "solver" not in raw or "type" not in raw.get("solver", {}):
+        tables["solver"]["type"] = spec["solver"]
+    return Scene(kind, tables, {k: str(v) for k, v in petsc.items()}, path, text)
+
+
+def _cross_checks(kind, t):
+    mat = t["material"]
+    if mat["preset"] is None and any(mat[k] is None for k in ("E", "nu", "rho")):
+        raise SceneError("[material]: give preset = \"table1\" or \"table4\", or all of E, nu, rho")
+    if mat["preset"] is not None and any(mat[k] is not None for k in ("E", "nu", "rho")):
+        raise SceneError("[material]: give either preset or E, nu, rho, not both")
+    sec = t["section"]
+    if sec["type"] == "hollow" and sec["t"] is None:
+        raise SceneError("section.t is required for type = \"hollow\" (wall thickness, m)")
+    if sec["type"] == "rectangle" and sec["t"] is not None:
+        raise SceneError("section.t is only for type = \"hollow\"; remove it or change the type")
+    sol = t["solver"]
+    if sol["type"] == "dynamic" and sol["dt"] > sol["t_end"]:
+        raise SceneError(f"solver.dt = {sol['dt']:g} is larger than solver.t_end = "
+                         f"{sol['t_end']:g}; lower dt")
+    if kind == "scissor_array" and sol["theta_final"] is not None and \
+            sol["theta_final"] >= t["geometry"]["theta0"]:
+        raise SceneError(f"solver.theta_final = {sol['theta_final']:g}: must be below "
+                         f"geometry.theta0 = {t['geometry']['theta0']:g} degrees")
+
+
+def load_scene(path) -> Scene:
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file {path} not found; give the path of a .toml scene "
+                         "(examples in demos/scenes/)")
+    return parse_scene(path.read_text(), path)

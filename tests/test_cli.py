@@ -1,0 +1,216 @@
+"""The ancf-ufl command, driven as a user drives it (subprocess), errors included."""
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from ancf_ufl import analytic as an
+
+from .conftest import ROOT, run_script
+
+SCENES = ROOT / "demos" / "scenes"
+
+
+def ancf(*args, **kw):
+    return run_script(["-m", "ancf_ufl", *map(str, args)], **kw)
+
+
+def summary(d):
+    return json.loads((d / "summary.json").read_text())
+
+
+def scene_copy(tmp_path, name, **replace):
+    """A shipped scene with some lines replaced ("key = value" by the same key)."""
+    text = (SCENES / name).read_text()
+    lines = []
+    for line in text.splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(f"{key} = {replace.pop(key)}" if key in replace and "=" in line else line)
+    assert not replace, f"keys not in {name}: {replace}"
+    p = tmp_path / name
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def test_table2_scene_gives_eq40(tmp_path):
+    out = tmp_path / "t2"
+    p = ancf("run", SCENES / "table2_cantilever.toml", "-o", out)
+    assert p.returncode == 0, p.stderr
+    s = summary(out)
+    assert s["status"] == "complete" and s["dofs"] == 14
+    assert s["final"]["tip_y"] == pytest.approx(
+        -an.tip_deflection_nonlocking_1el(1, 1, 2e8, 0.02**4 / 12, 0.02), rel=1e-9)
+    for f in ("series.csv", "series.npz", "scene.toml", "petsc_options.txt", "bars.bp"):
+        assert (out / f).exists(), f
+    assert "ancf_static_snes_rtol" in (out / "petsc_options.txt").read_text()
+    assert (out / "series.csv").read_text().startswith("t,root_x,root_y")
+    assert not (tmp_path / "t2.partial").exists()
+
+
+def test_table3_scene_keeps_the_thickness(tmp_path):
+    out = tmp_path / "t3"
+    assert ancf("run", SCENES / "table3_simply_supported.toml", "-o", out).returncode == 0
+    assert summary(out)["final"]["mid_thickness"] == pytest.approx(0.02, rel=1e-3)
+
+
+def test_scissor_scene_matches_the_rigid_model_and_plots(tmp_path):
+    sc = scene_copy(tmp_path, "fig16_scissor_array.toml", t_end="1.0")
+    out = tmp_path / "s"
+    p = ancf("run", sc, "-o", out)
+    assert p.returncode == 0, p.stderr
+    s = summary(out)
+    assert s["dofs_reduced"] == 70 and s["steps"] == 1000 and s["stopped"] == "t_end"
+    z = np.load(out / "series.npz")
+    cols = list(z["columns"])
+    assert np.abs(z["data"][:, cols.index("hinge_gap")]).max() < 1e-13
+    from ancf_ufl.rigid import RigidScissorArray
+    from ancf_ufl.structures import PAPER_SECTION
+
+    rig = RigidScissorArray(3, 1.0, 8026 * PAPER_SECTION.area, 8026 * PAPER_SECTION.I, -0.1)
+    pos = rig.solve(math.radians(80), 1.0).joint("a4", 1.0)[0]
+    assert s["final"]["a4_x"] == pytest.approx(pos[0], abs=1e-4)
+    assert s["final"]["a4_y"] == pytest.approx(pos[1], abs=1e-4)
+    p = ancf("plot", out)
+    assert p.returncode == 0, p.stderr
+    assert (out / "fig17.png").stat().st_size > 10_000 and (out / "motion.png").exists()
+
+
+def test_framework_scene_from_gmsh_file(tmp_path):
+    sc = tmp_path / "fw.toml"
+    text = (SCENES / "framework_scissor3.toml").read_text()
+    sc.write_text(text.replace("../../meshes", str(ROOT / "meshes")).replace("t_end = 2.0",
+                                                                            "t_end = 0.2"))
+    out = tmp_path / "fw"
+    p = ancf("run", sc, "-o", out)
+    assert p.returncode == 0, p.stderr
+    assert summary(out)["dofs_reduced"] == 70
+
+
+def test_petsc_options_from_command_line_and_help(tmp_path):
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.1")
+    out = tmp_path / "p"
+    p = ancf("run", sc, "-o", out, "-q", "-ancf_dyn_dt", "2e-3", "-ancf_dyn_rho_inf", "0.5")
+    assert p.returncode == 0, p.stderr
+    s = summary(out)
+    assert s["steps"] == 50 and s["dt"] == 2e-3 and s["rho_inf"] == 0.5
+    assert p.stdout == "" and p.stderr == ""  # -q
+    h = ancf("run", sc, "-help")
+    assert h.returncode == 0 and "-ancf_dyn_adapt_tol" in h.stdout
+
+
+@pytest.mark.parametrize("edit,needle", [
+    ({"elements_per_bar": "1\nelement_per_bars = 2"},
+     "unknown key model.element_per_bars; did you mean 'elements_per_bar'"),
+    ({"theta0": "95.0"}, "geometry.theta0 = 95.0: allowed (0, 90)"),
+    ({"length": "-1.0"}, "geometry.length = -1.0: allowed (0, 10000)"),
+    ({"dt": "\"fast\""}, "solver.dt = 'fast': must be a number"),
+    ({"preset": "\"steel\""}, "material.preset = 'steel': not allowed"),
+    ({"points": "[\"a9\"]"}, "output.points: 'a9' is not a point of this scene"),
+    ({"theta_final": "85.0"}, "solver.theta_final = 85: must be below geometry.theta0"),
+])
+def test_scene_errors_are_one_line(tmp_path, edit, needle):
+    sc = scene_copy(tmp_path, "fig16_scissor_array.toml", **edit)
+    out = tmp_path / "bad"
+    p = ancf("run", sc, "-o", out)
+    assert p.returncode == 2, p.stderr
+    assert needle in p.stderr and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    assert not out.exists() and not (tmp_path / "bad.partial").exists()
+
+
+def test_missing_file_and_bad_toml(tmp_path):
+    p = ancf("run", tmp_path / "nope.toml")
+    assert p.returncode == 2 and "not found" in p.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text("kind = \n")
+    p = ancf("run", bad)
+    assert p.returncode == 2 and "not valid TOML" in p.stderr and "Traceback" not in p.stderr
+    p = ancf("--debug", "run", bad)
+    assert p.returncode != 0 and "Traceback" in p.stderr
+
+
+def test_divergence_keeps_the_results_and_exits_3(tmp_path):
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.2")
+    out = tmp_path / "div"
+    p = ancf("run", sc, "-o", out, "-ancf_dyn_snes_max_it", "1", "-ancf_dyn_snes_rtol", "1e-30",
+             "-ancf_dyn_snes_atol", "1e-30", "-ancf_dyn_snes_stol", "0")
+    assert p.returncode == 3, p.stderr
+    assert "stopped at t = 0" in p.stderr and "Traceback" not in p.stderr
+    s = summary(out)
+    assert s["status"] == "incomplete" and s["stopped"].startswith("diverged")
+    assert (out / "checkpoint.npz").exists()
+
+
+def test_checkpoint_restart_reproduces_the_run(tmp_path):
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.3")
+    full, half, rest = tmp_path / "full", tmp_path / "half", tmp_path / "rest"
+    assert ancf("run", sc, "-o", full, "-q").returncode == 0
+    assert ancf("run", sc, "-o", half, "-q", "--checkpoint-every", "50",
+                "-ancf_dyn_t_end", "0.15").returncode == 0
+    p = ancf("run", sc, "-o", rest, "-q", "--restart", half / "checkpoint.npz")
+    assert p.returncode == 0, p.stderr
+    a, b = np.load(full / "series.npz")["data"], np.load(rest / "series.npz")["data"]
+    assert a.shape == b.shape
+    assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_mpirun_two_ranks_equals_serial(tmp_path):
+    if shutil.which("mpirun") is None:
+        pytest.fail("mpirun is part of the stack (openmpi-bin): not found")
+    import subprocess
+    import sys
+
+    from .conftest import script_env
+
+    sc = scene_copy(tmp_path, "fig16_scissor_array.toml", t_end="0.5", elements_per_bar="2")
+    outs = {}
+    for n in (1, 2):
+        outs[n] = tmp_path / f"n{n}"
+        p = subprocess.run(["mpirun", "-n", str(n), sys.executable, "-m", "ancf_ufl", "run",
+                            str(sc), "-o", str(outs[n]), "-q", "-ancf_dyn_snes_atol", "1e-13",
+                            "-ancf_dyn_snes_rtol", "1e-14"],
+                           cwd=ROOT, env=script_env(), capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stderr
+    a, b = (np.load(outs[n] / "series.npz")["data"] for n in (1, 2))
+    cols = list(np.load(outs[1] / "series.npz")["columns"])
+    pos = [cols.index(c) for c in cols if c.endswith(("_x", "_y"))]
+    assert a.shape == b.shape
+    assert np.abs(a[:, pos] - b[:, pos]).max() < 1e-10
+    assert (outs[2] / "bars.bp").exists()
+    assert len((outs[2] / "series.csv").read_text().splitlines()) == len(a) + 1  # written once
+
+
+def test_progress_lines_when_not_a_terminal(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from .conftest import script_env
+
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.5")
+    env = script_env()
+    env["ANCF_UFL_PROGRESS_EVERY"] = "0.05"
+    p = subprocess.run([sys.executable, "-m", "ancf_ufl", "run", str(sc), "-o",
+                        str(tmp_path / "o")], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    lines = [x for x in p.stderr.splitlines() if "steps/s" in x]
+    assert lines and all("ETA" in x and "/ 0.5 s" in x for x in lines)
+    assert "\r" not in p.stderr  # plain lines, no bar, off a terminal
+    assert os.path.exists(tmp_path / "o" / "summary.json")
+
+
+def test_framework_with_a_loose_bar_is_refused(tmp_path):
+    from ancf_ufl.bars import Bar
+    from ancf_ufl.gmsh_io import write_framework
+
+    bars = [Bar((0, 0), (1, 0), 1, name="held"), Bar((0, 1), (1, 1), 1, name="loose")]
+    write_framework(tmp_path / "two.msh", bars, {"p": (0.0, 0.0)})
+    sc = tmp_path / "fw.toml"
+    sc.write_text('kind = "framework"\n[geometry]\nfile = "two.msh"\n[material]\npreset = '
+                  '"table1"\n[section]\nb = 0.02\nh = 0.02\n[[supports]]\npoint = "p"\n'
+                  'type = "clamp"\n')
+    p = ancf("run", sc, "-o", tmp_path / "o")
+    assert p.returncode == 2 and "loose are not connected to any support" in p.stderr
