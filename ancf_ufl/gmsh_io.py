@@ -154,6 +154,8 @@ def model_from_gmsh(comm=MPI.COMM_WORLD, path=None, builder=None):
         try:
             if path is not None:
                 gmsh.open(str(path))
+                if not len(gmsh.model.mesh.getElements(1)[0]):  # a .geo: mesh its curves
+                    gmsh.model.mesh.generate(1)
             else:
                 builder()
             info = _read_current_model()

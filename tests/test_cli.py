@@ -214,3 +214,34 @@ def test_framework_with_a_loose_bar_is_refused(tmp_path):
                   'type = "clamp"\n')
     p = ancf("run", sc, "-o", tmp_path / "o")
     assert p.returncode == 2 and "loose are not connected to any support" in p.stderr
+
+
+def test_framework_from_a_geo_file(tmp_path):
+    """A user's .geo (the tagging convention, meshed here): a portal of three bars pinned
+    at the corners, clamped feet, a lateral tip force; the sway is positive."""
+    (tmp_path / "portal.geo").write_text("""
+Point(1) = {0, 0, 0}; Point(2) = {0, 1, 0};      // left column, own points
+Point(3) = {0, 1, 0}; Point(4) = {1, 1, 0};      // beam
+Point(5) = {1, 1, 0}; Point(6) = {1, 0, 0};      // right column
+Line(1) = {1, 2}; Line(2) = {3, 4}; Line(3) = {5, 6};
+Transfinite Curve{1, 2, 3} = 3;                  // 2 elements per bar
+Point(10) = {0, 0, 0}; Point(11) = {1, 0, 0}; Point(12) = {0, 1, 0}; Point(13) = {1, 1, 0};
+Physical Curve("left") = {1}; Physical Curve("beam") = {2}; Physical Curve("right") = {3};
+Physical Point("foot_l") = {10}; Physical Point("foot_r") = {11};
+Physical Point("corner_l") = {12}; Physical Point("corner_r") = {13};
+""")
+    sc = tmp_path / "portal.toml"
+    sc.write_text('kind = "framework"\n[geometry]\nfile = "portal.geo"\n[material]\n'
+                  'preset = "table1"\n[section]\nb = 0.02\nh = 0.02\n'
+                  '[[supports]]\npoint = "foot_l"\ntype = "clamp"\n'
+                  '[[supports]]\npoint = "foot_r"\ntype = "clamp"\n'
+                  '[[forces]]\npoint = "corner_l"\nvalue = [0.01, 0.0]\n'
+                  '[solver]\ntype = "static"\n[output]\npoints = ["corner_l", "corner_r"]\n')
+    out = tmp_path / "o"
+    p = ancf("run", sc, "-o", out)
+    assert p.returncode == 0, p.stderr
+    f = summary(out)["final"]
+    # both corners sway the same way; the pins transmit the force through the beam
+    assert f["corner_l_x"] > 1e-4 and f["corner_r_x"] > 1.0 + 1e-4
+    assert f["corner_r_x"] - 1.0 < f["corner_l_x"]
+    assert f["hinge_gap"] < 1e-13
