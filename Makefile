@@ -35,7 +35,9 @@ demos: $(ENVDEP)
 	$(PY) demos/thermal_bending.py --json results/thermal_bending.json --figure results/thermal_bending.png
 
 bench: $(ENVDEP)
-	@ls benchmarks/*.py >/dev/null 2>&1 && for b in benchmarks/*.py; do $(PY) $$b || exit 1; done || echo "no benchmarks yet"
+	$(PY) benchmarks/bench_deployment.py
+	$(PY) benchmarks/bench_scaling.py
+	$(PY) benchmarks/report.py
 
 lint:
 	$(INENV) sh -c 'command -v ruff >/dev/null && ruff check . || python3 -m pyflakes ancf_ufl tests demos 2>/dev/null || echo "ruff not installed in the root"'

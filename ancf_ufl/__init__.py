@@ -4,7 +4,12 @@ Li, Peng, Wang, Zhu, Gantes: a non-locking planar ANCF beam element and the
 deployment dynamics of a scissor linear array. See README.md.
 """
 
-from ._stack import check_stack
+import time as _time
+
+#: when the package started to load (before dolfinx): the start of a run's set-up clock
+T_IMPORT = _time.perf_counter()
+
+from ._stack import check_stack  # noqa: E402
 
 check_stack()
 

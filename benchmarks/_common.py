@@ -1,0 +1,30 @@
+"""Shared helpers of the benchmarks: timing, tables, JSON next to the scripts."""
+
+import json
+import resource
+import sys
+from pathlib import Path
+
+OUT = Path(__file__).resolve().parent / "results"
+
+
+def table(title, header, rows, fmt):
+    print(title)
+    print("  ".join(f"{h:>12s}" for h in header))
+    for r in rows:
+        print("  ".join(str(v).rjust(12) if isinstance(v, str) else format(v, f).rjust(12)
+                        for f, v in zip(fmt, r)))
+    print()
+
+
+def save(name, data):
+    OUT.mkdir(exist_ok=True)
+    path = OUT / f"{name}.json"
+    path.write_text(json.dumps(data, indent=1, default=float))
+    print(f"json: {path.relative_to(Path.cwd()) if path.is_relative_to(Path.cwd()) else path}")
+
+
+def peak_rss_mb():
+    """Peak resident memory of this process (MB)."""
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return r / 1024.0 if sys.platform != "darwin" else r / 2**20

@@ -1,0 +1,128 @@
+"""Speed against accuracy for the 3-SLE deployment (paper §7.1) and the pendulum (§6.2).
+
+Error: the largest distance of a4 (pendulum: the tip) from a converged reference over
+the output times (every 0.1 s, up to t_end); cost: wall time of the time loop (SNES
+solves) and of the whole run. Knobs: elements per bar, dt, rho_inf, element type,
+Poisson treatment, modified Newton (Jacobian lagging), and the rigid model. Prints a
+table per structure, the settings on the error-cost front, and writes
+benchmarks/results/deployment.json and benchmarks/results/front.png.
+
+Run:  scripts/inenv python3 benchmarks/bench_deployment.py [--t-end 11.0] [--quick]
+"""
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from petsc4py import PETSc
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import OUT, save, table  # noqa: E402
+
+from ancf_ufl.rigid import RigidScissorArray  # noqa: E402
+from ancf_ufl.structures import ScissorArray, deploy  # noqa: E402
+
+
+def set_lag(on):
+    opts = PETSc.Options()
+    for k in ("ancf_dyn_snes_lag_jacobian", "ancf_dyn_snes_lag_jacobian_persists"):
+        if opts.hasName(k):
+            del opts[k]
+    if on:
+        opts["ancf_dyn_snes_lag_jacobian"] = 20
+        opts["ancf_dyn_snes_lag_jacobian_persists"] = ""
+
+
+def scissor_run(nel=1, dt=1e-3, rho_inf=0.9, element="nonlocking", poisson="zero", lag=False,
+                t_end=11.0, times=None):
+    set_lag(lag)
+    t0 = time.perf_counter()
+    arr = ScissorArray(n=3, elements_per_bar=nel, element=element, poisson=poisson)
+    arr.drive_force(-0.1)
+    res = deploy(arr, dt=dt, rho_inf=rho_inf, t_end=t_end, output_times=times, points=("a4",))
+    set_lag(False)
+    h = np.array(res["points"]["a4"])[:, 1:3]
+    return h, res["wall_time_solve"], time.perf_counter() - t0, res["steps"], res["newton_iterations"]
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser()
+    p.add_argument("--t-end", type=float, default=11.0)
+    p.add_argument("--quick", action="store_true", help="fewer settings (for a smoke test)")
+    args = p.parse_args(argv)
+    t_end = args.t_end
+    times = np.round(np.arange(0.0, t_end + 1e-9, 0.1), 10)
+    print(f"Reference: 4 non-locking elements per bar, dt = 2.5e-4, rho_inf = 0.9, to {t_end} s")
+    ref, *_ = scissor_run(nel=4, dt=2.5e-4, t_end=t_end, times=times)
+    settings = [
+        dict(nel=1), dict(nel=2), dict(nel=4),
+        dict(nel=1, dt=2e-3), dict(nel=1, dt=5e-4), dict(nel=2, dt=2e-3),
+        dict(nel=1, rho_inf=0.5), dict(nel=1, rho_inf=1.0),
+        dict(nel=2, element="classical"), dict(nel=1, poisson="continuum"),
+        dict(nel=1, lag=True), dict(nel=2, lag=True),
+    ]
+    if args.quick:
+        settings = settings[:2]
+    rows, data = [], []
+    for s in settings:
+        h, solve, total, steps, newton = scissor_run(t_end=t_end, times=times, **s)
+        err = float(np.linalg.norm(h - ref, axis=1).max())
+        kw = {"nel": 1, "dt": 1e-3, "rho_inf": 0.9, "element": "nonlocking", "poisson": "zero",
+              "lag": False, **s}
+        rows.append([kw["nel"], kw["dt"], kw["rho_inf"], kw["element"], kw["poisson"],
+                     "yes" if kw["lag"] else "no", err, solve, total, newton / steps])
+        data.append({**kw, "error": err, "wall_time_solve": solve, "wall_time_total": total,
+                     "steps": steps, "newton_per_step": newton / steps})
+    # the rigid model: the cost of an ODE, the error of ignoring flexibility
+    t0 = time.perf_counter()
+    arr = ScissorArray(n=3)
+    rig = RigidScissorArray.like(arr, force_y=-0.1).solve(arr.theta0, t_end)
+    hr = np.array([rig.joint("a4", t)[0] for t in times])
+    rt = time.perf_counter() - t0
+    err = float(np.linalg.norm(hr - ref, axis=1).max())
+    rows.append(["-", "-", "-", "rigid", "-", "-", err, rt, rt, 0.0])
+    data.append({"element": "rigid", "error": err, "wall_time_solve": rt, "wall_time_total": rt})
+    table(f"3-SLE deployment to t = {t_end} s: error of a4 vs the reference (m), wall times (s)",
+          ["el/bar", "dt", "rho_inf", "element", "poisson", "lag J", "error", "loop s", "total s",
+           "Newton/step"],
+          rows, ["12", "12g", "12g", "12s", "12s", "12s", "12.2e", "12.2f", "12.2f", "12.2f"])
+    pts = sorted(range(len(data)), key=lambda i: data[i]["wall_time_total"])
+    front, best = [], math.inf
+    for i in pts:
+        if data[i]["error"] < best:
+            best = data[i]["error"]
+            front.append(i)
+    print("on the error-cost front (fastest first):")
+    for i in front:
+        d = data[i]
+        print(f"  {d['element']:10s} el/bar {d.get('nel', '-')}, dt {d.get('dt', '-')}, "
+              f"rho_inf {d.get('rho_inf', '-')}, lag {d.get('lag', '-')}: error {d['error']:.2e} m, "
+              f"{d['wall_time_total']:.2f} s")
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 5))
+        for i, d in enumerate(data):
+            ax.loglog(d["wall_time_total"], max(d["error"], 1e-12), "o" if i in front else "x")
+            ax.annotate(f"{d['element'][:4]} {d.get('nel', '')} {d.get('dt', '')}"
+                        f"{' lag' if d.get('lag') else ''}", (d["wall_time_total"], d["error"]),
+                        fontsize=7)
+        ax.set(xlabel="wall time (s)", ylabel="max error of a4 (m)",
+               title="3-SLE deployment: error vs cost (o: on the front)")
+        OUT.mkdir(exist_ok=True)
+        fig.tight_layout()
+        fig.savefig(OUT / "front.png", dpi=110)
+        print(f"figure: {OUT / 'front.png'}")
+    except ImportError:
+        pass
+    save("deployment", {"t_end": t_end, "runs": data, "front": front})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""Cost growth with the array size, and MPI: arrays of n SLEs, 2 elements per bar.
+
+For n in (3, 10, 30, 100, 300): set-up time, time per step of the time loop, Newton
+iterations per step, peak memory (this process); a short force-driven deployment of
+--steps steps with dt = 1e-3. Then the 100-SLE case under mpirun -n 1 and -n 2 (through
+the ancf-ufl command), with the speed-up and the largest position difference. Also the
+time before the first step of `ancf-ufl run` on the 3-SLE scene with a warm FFCx cache.
+Writes benchmarks/results/scaling.json.
+
+Run:  scripts/inenv python3 benchmarks/bench_scaling.py [--steps 200] [--sizes 3,10,30,100,300]
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+from _common import peak_rss_mb, save, table  # noqa: E402
+
+
+def one_size(n, steps):
+    from ancf_ufl.structures import ScissorArray, deploy
+
+    t0 = time.perf_counter()
+    arr = ScissorArray(n=n, elements_per_bar=2)
+    arr.drive_force(-0.1)
+    setup = time.perf_counter() - t0
+    res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
+    return {"n": n, "dofs": res["dofs"], "setup_s": setup,
+            "ms_per_step": 1e3 * res["wall_time_solve"] / res["steps"],
+            "ms_per_step_total": 1e3 * (res["wall_time_total"]) / res["steps"],
+            "newton_per_step": res["newton_iterations"] / res["steps"], "peak_mb": peak_rss_mb()}
+
+
+def scene(n, t_end):
+    text = (ROOT / "demos" / "scenes" / "fig16_scissor_array.toml").read_text()
+    text = text.replace("n = 3", f"n = {n}").replace("t_end = 15.0", f"t_end = {t_end}")
+    text = text.replace("elements_per_bar = 1", "elements_per_bar = 2")
+    text = text.replace('points = ["a2", "a3", "a4"]', f'points = ["a{n + 1}"]\nvtx = false')
+    f = Path(tempfile.mkdtemp()) / f"scissor{n}.toml"
+    f.write_text(text)
+    return f
+
+
+def ancf_run(ranks, scene_file, out, extra=()):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    cmd = [sys.executable, "-m", "ancf_ufl", "run", str(scene_file), "-o", str(out), "-q", *extra]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(p.stderr)
+    return json.loads((out / "summary.json").read_text()), wall
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser()
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--sizes", default="3,10,30,100,300")
+    p.add_argument("--mpi-n", type=int, default=100)
+    args = p.parse_args(argv)
+    rows = [one_size(int(n), args.steps) for n in args.sizes.split(",")]
+    table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3",
+          ["n", "DOFs", "setup s", "ms/step", "ms/step all", "Newton/step", "peak MB"],
+          [[r["n"], r["dofs"], r["setup_s"], r["ms_per_step"], r["ms_per_step_total"],
+            r["newton_per_step"], r["peak_mb"]] for r in rows],
+          ["12d", "12d", "12.2f", "12.3f", "12.3f", "12.2f", "12.0f"])
+    ns = np.array([r["n"] for r in rows], float)
+    ms = np.array([r["ms_per_step"] for r in rows])
+    slope = float(np.polyfit(np.log(ns[ns >= 10]), np.log(ms[ns >= 10]), 1)[0]) if (ns >= 10).sum() > 1 else float("nan")
+    print(f"growth exponent of the time per step (n >= 10): {slope:.2f} (1 = linear)\n")
+    out = {"sizes": rows, "growth_exponent": slope}
+    # MPI
+    tmp = Path(tempfile.mkdtemp())
+    sc = scene(args.mpi_n, args.steps * 1e-3)
+    mpi = {}
+    for r in (1, 2):
+        s, wall = ancf_run(r, sc, tmp / f"n{r}", ("-ancf_dyn_snes_atol", "1e-12"))
+        mpi[r] = {"wall_time_solve": s["wall_time_solve"], "wall_process": wall,
+                  "ms_per_step": 1e3 * s["wall_time_solve"] / s["steps"], "final": s["final"]}
+    keys = [k for k in mpi[1]["final"] if k.endswith(("_x", "_y"))]
+    diff = max(abs(mpi[1]["final"][k] - mpi[2]["final"][k]) for k in keys)
+    speed = mpi[1]["wall_time_solve"] / mpi[2]["wall_time_solve"]
+    table(f"{args.mpi_n}-SLE array under MPI ({args.steps} steps)",
+          ["ranks", "ms/step", "loop s", "process s"],
+          [[r, mpi[r]["ms_per_step"], mpi[r]["wall_time_solve"], mpi[r]["wall_process"]]
+           for r in (1, 2)], ["12d", "12.3f", "12.2f", "12.2f"])
+    print(f"speed-up on 2 ranks {speed:.2f}; largest position difference {diff:.2e} m\n")
+    out["mpi"] = {"n": args.mpi_n, "runs": mpi, "speedup": speed, "max_position_diff": diff}
+    # warm start: the 3-SLE scene for one step, twice (the first may compile)
+    one = scene(3, 1e-3)
+    runs = [ancf_run(1, one, tmp / f"w{i}") for i in range(2)]
+    first = [s["time_to_first_step"] for s, _ in runs]
+    print(f"ancf-ufl run of the 3-SLE scene: {first[1]:.2f} s from loading ancf_ufl to the "
+          f"first step with a warm FFCx cache ({first[0]:.2f} s the first time here); the "
+          f"whole process for one step took {runs[1][1]:.2f} s\n")
+    out["time_to_first_step_warm"] = first[1]
+    out["process_wall_one_step"] = runs[1][1]
+    save("scaling", out)
+
+
+if __name__ == "__main__":
+    main()
