@@ -92,6 +92,8 @@ class Results:
             os.replace(tmp, path)
 
     def load_checkpoint(self, path, ga):
+        """Continue from a checkpoint: (q, v, a, t) and the rows so far. The time step may
+        differ (a retry with a smaller dt after a failure); the number of ranks may not."""
         from .scene import SceneError
 
         err, data = None, None
@@ -102,9 +104,6 @@ class Results:
                 if int(data["ranks"]) != self.comm.size:
                     err = (f"--restart {path}: written by {int(data['ranks'])} MPI ranks, this "
                            f"run has {self.comm.size}; restart with mpirun -n {int(data['ranks'])}")
-                elif abs(float(data["dt"]) - ga.dt) > 1e-15 * ga.dt:
-                    err = (f"--restart {path}: written with dt = {float(data['dt'])}, the scene "
-                           f"has dt = {ga.dt}; use the same dt")
             except (OSError, KeyError, ValueError) as e:
                 err = f"--restart {path}: not a checkpoint of ancf-ufl ({e})"
         err = self.comm.bcast(err, root=0)

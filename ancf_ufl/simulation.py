@@ -252,6 +252,9 @@ class Simulation:
             results.load_checkpoint(restart, ga)
         out = self.scene["output"]
         t_end = sol["t_end"]
+        if restart is not None and ga.t >= t_end - 0.5 * ga.dt:
+            raise SceneError(f"--restart: the checkpoint is at t = {ga.t:g} s, at or past "
+                             f"solver.t_end = {t_end:g}; raise t_end to continue")
         times = np.arange(0.0, t_end + 0.5 * sol["dt"], out["every"]) if out["every"] > 0 else []
         if restart is not None:  # the checkpoint's time is in its rows already
             times = [t for t in times if t > ga.t + 1e-9 * sol["dt"]]
@@ -280,6 +283,9 @@ class Simulation:
                 return "theta_final"
             return None
 
+        import ancf_ufl
+
+        self.time_to_first_step = time.perf_counter() - ancf_ufl.T_IMPORT
         reason = march(ga, t_end, times, record, after_step)
         status = "incomplete" if reason.startswith(("diverged", "NaN")) else "complete"
         results.checkpoint(ga, final=True)
@@ -287,4 +293,5 @@ class Simulation:
         final = self._row(ga.t, ga.q, ga.v, ga.a, problem.energies(ga.q, ga.v))
         return {"status": status, "stopped": reason, "t_reached": ga.t, "steps": ga.steps,
                 "newton_iterations": ga.newton_iterations, "wall_time_solve": ga.wall_time_solve,
-                "dt": ga.dt, "rho_inf": ga.rho_inf, "final": dict(zip(self.columns(), final))}
+                "dt": ga.dt, "rho_inf": ga.rho_inf, "final": dict(zip(self.columns(), final)),
+                "time_to_first_step": self.time_to_first_step}

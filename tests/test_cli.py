@@ -245,3 +245,22 @@ Physical Point("corner_l") = {12}; Physical Point("corner_r") = {13};
     assert f["corner_l_x"] > 1e-4 and f["corner_r_x"] > 1.0 + 1e-4
     assert f["corner_r_x"] - 1.0 < f["corner_l_x"]
     assert f["hinge_gap"] < 1e-13
+
+
+def test_failed_run_resumes_with_a_smaller_step(tmp_path):
+    """Newton allowed 6 iterations fails at dt = 0.05 (t = 0.35 s, measured); the last good
+    state of that run, restarted with dt = 0.01 and the default Newton, completes."""
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="1.0", dt="0.05", every="0.05",
+                    elements_per_bar="2", rho_inf="0.0")
+    bad, good = tmp_path / "bad", tmp_path / "good"
+    p = ancf("run", sc, "-o", bad, "-q", "--checkpoint-every", "1", "-ancf_dyn_snes_max_it", "6")
+    assert p.returncode == 3, p.stderr
+    t_fail = summary(bad)["t_reached"]
+    assert 0 < t_fail < 1.0
+    p = ancf("run", sc, "-o", good, "-q", "--restart", bad / "checkpoint.npz",
+             "-ancf_dyn_dt", "0.01")
+    assert p.returncode == 0, p.stderr
+    s = summary(good)
+    assert s["status"] == "complete" and s["t_reached"] == pytest.approx(1.0, abs=1e-9)
+    t = np.load(good / "series.npz")["data"][:, 0]
+    assert np.all(np.diff(t) > 0) and t[0] == 0.0  # one history: the failed run's rows, then more

@@ -247,7 +247,7 @@ class GeneralizedAlpha:
             if outs is None:
                 observe(self.t, self.q, self.v, self.a)
             else:
-                while k < len(outs) and outs[k] <= self.t + 1e-9 * self.dt:
+                while k < len(outs) and outs[k] <= self.t + 1e-6 * self.dt:
                     observe(self.t, self.q, self.v, self.a)
                     k += 1
         return self
@@ -288,7 +288,7 @@ def march(ga, t_end, output_times, record, after_step=None):
     in ``ga``. Returns "t_end", the after_step reason or the divergence.
     """
     outs = sorted(float(t) for t in output_times)
-    eps = 1e-9 * ga.dt
+    eps = 1e-6 * ga.dt  # accumulated round-off of t over many steps
     k = 0
     while k < len(outs) and outs[k] < ga.t - eps:
         k += 1

@@ -1,0 +1,203 @@
+"""The envelope of validity: numerical stability at the extremes, as checkable cases.
+
+Each case runs one configuration and returns a dict with what it measured and
+``passed``; ``tests/test_stability.py`` asserts them (a test per row) and
+``scripts/stability_table.py`` writes docs/stability.md from the full grid.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from .analytic import elastica_cantilever, tip_deflection_timoshenko
+from .bars import Bar
+from .energy import TABLE1, Material
+from .model import BeamModel
+from .sections import RectangularSection
+from .solvers import BeamProblem, ConvergenceError, GeneralizedAlpha, StaticSolver
+
+
+def _dense_cond(model):
+    """2-norm condition number of the constrained tangent at q (small models only)."""
+    A = model.create_matrix()
+    x = model.create_vector()
+    model.get_state(x)
+    model.assemble_tangent(x, A)
+    M = np.array(A.convert("dense").getDenseArray())  # a copy: the view dies with A
+    A.destroy()
+    x.destroy()
+    return float(np.linalg.cond(M))
+
+
+def slenderness(h_over_L, element="nonlocking", nel=8, nonlinear=True):
+    """Cantilever L = 1, square section h = h/L: linear tip load against Timoshenko (with the
+    element's G = E/2) and, for nonlinear, the elastica at k = PL^2/EI = 2."""
+    h = float(h_over_L)
+    sec = RectangularSection(h, h)
+    out = {"case": "slenderness", "h_over_L": h, "element": element, "elements": nel}
+    m = BeamModel([Bar((0, 0), (1, 0), nel)], element, TABLE1, sec)
+    m.clamp(0, 0.0)
+    F = 1e-3 * TABLE1.E * sec.I  # small: linear regime
+    m.add_force(0, 1.0, (0.0, -F))
+    StaticSolver(m, linear=True).solve()
+    ref = tip_deflection_timoshenko(F, 1.0, TABLE1.E, sec.I, TABLE1.E / 2, sec.area)
+    out["linear_ratio"] = -m.value(0, 1.0)[1] / ref
+    out["condition"] = _dense_cond(m) if m.num_dofs <= 400 else float("nan")
+    # non-locking: exact Timoshenko (cubic interpolation); classical: its discretisation
+    # error (second order) and, in large deflection, its locking
+    lin_tol, nl_tol = (1e-6, 2e-3) if element == "nonlocking" else (1e-2, 1e-2)
+    ok = abs(out["linear_ratio"] - 1) < lin_tol
+    if nonlinear:
+        m2 = BeamModel([Bar((0, 0), (1, 0), nel)], element, TABLE1, sec)
+        m2.clamp(0, 0.0)
+        m2.add_force(0, 1.0, (0.0, -2.0 * TABLE1.E * sec.I))
+        s = StaticSolver(m2, initial_increment=0.25)
+        try:
+            s.solve()
+            v = -m2.value(0, 1.0)[1]
+            out["elastica_v_over_L"] = v
+            out["elastica_error"] = abs(v - elastica_cantilever(2.0)[0])
+            out["newton_iterations"] = int(sum(s.iterations))
+        except ConvergenceError as e:
+            out["elastica_error"] = float("inf")
+            out["note"] = str(e)
+        # the elastica is shear-free: it is the reference for slender bars only
+        ok = ok and (out["elastica_error"] < nl_tol if h <= 0.02 else True)
+    out["passed"] = bool(ok)
+    return out
+
+
+def spin(turns=3.0, omega=2 * math.pi, nel=4, dt=1e-3, E=2e11, rho_inf=0.9):
+    """A free bar spinning about its centre (no supports, no gravity): it stays straight,
+    keeps its length, strain energy ~ 0 against the kinetic energy, energy conserved.
+    (With rho_inf = 1 this run diverged at t = 0.31 s: the undamped axial modes, at
+    omega h ~ 16, feed on the nonlinear centrifugal coupling.)"""
+    import ufl
+
+    mat = Material(E=E, nu=0.0, rho=7750.0)
+    sec = RectangularSection(0.02, 0.02)
+    m = BeamModel([Bar((-0.5, 0), (0.5, 0), nel)], "nonlocking", mat, sec)
+    p = BeamProblem(m)
+    ga = GeneralizedAlpha(p, dt=dt, rho_inf=rho_inf)
+    x = ufl.SpatialCoordinate(m.mesh)
+    v = m.project(ufl.as_vector([-omega * x[1], omega * x[0]]),
+                  ufl.as_vector([-omega * m.n[1], omega * m.n[0]]), m.q.copy())
+    q0, v0 = m.create_vector(), m.create_vector()
+    m.get_state(q0)
+    with v0.localForm() as vl:
+        vl.array[:m.n_owned] = v.x.array[:m.n_owned]
+    ga.set_initial_state(q0, v0)
+    rows = []
+
+    def obs(t, q, vv, a):
+        T, U, _ = p.energies(q, vv)
+        a_, b_ = m.value(0, 0.0, "r", q), m.value(0, 1.0, "r", q)
+        rows.append((t, T, U, float(np.linalg.norm(b_ - a_)), math.atan2(*(b_ - a_)[::-1])))
+
+    t_end = turns * 2 * math.pi / omega
+    ga.run(t_end, obs, output_times=np.linspace(0, t_end, 25))
+    r = np.array(rows)
+    E0 = r[0, 1] + r[0, 2]
+    out = {"case": "spin", "turns": turns, "max_strain_over_kinetic": float(r[:, 2].max() / r[0, 1]),
+           "length_error": float(np.abs(r[:, 3] - 1).max()),
+           "energy_drift": float(np.abs(r[:, 1] + r[:, 2] - E0).max() / E0),
+           "final_angle_error": float(abs(math.remainder(r[-1, 4] - 2 * math.pi * turns, 2 * math.pi)))}
+    # the bar starts unstressed, so it rings axially about the centrifugal stretch: a
+    # strain energy of ~4e-4 of the kinetic one, damped by rho_inf < 1 (the drift)
+    out["passed"] = bool(out["max_strain_over_kinetic"] < 1e-3 and out["length_error"] < 1e-5
+                         and out["energy_drift"] < 1e-3 and out["final_angle_error"] < 1e-3)
+    return out
+
+
+def time_step(dt, rho_inf, t_end=1.0, nel=2):
+    """The Table 1 pendulum with a time step from small to far beyond the bar's highest
+    frequencies: finite, on its circle, and no energy growth for rho_inf < 1."""
+    sec = RectangularSection(0.02, 0.02)
+    m = BeamModel([Bar((0, 0), (1, 0), nel)], "nonlocking", TABLE1, sec, gravity=(0.0, -9.81))
+    m.pin(0, 0.0)
+    p = BeamProblem(m)
+    ga = GeneralizedAlpha(p, dt=dt, rho_inf=rho_inf)
+    q0 = m.create_vector()
+    m.get_state(q0)
+    ga.set_initial_state(q0)
+    rows = []
+
+    def obs(t, q, v, a):
+        T, U, V = p.energies(q, v)
+        rows.append((t, T + U + V, float(np.linalg.norm(m.value(0, 1.0, "r", q)))))
+
+    out = {"case": "time_step", "dt": dt, "rho_inf": rho_inf}
+    try:
+        ga.run(t_end, obs, output_times=np.linspace(0, t_end, 11))
+    except ConvergenceError as e:
+        out.update(passed=False, note=str(e))
+        return out
+    r = np.array(rows)
+    scale = 7750 * 4e-4 * 9.81 * 0.5
+    out["energy_gain"] = float(np.max(r[:, 1] - r[0, 1]) / scale)
+    out["energy_drift"] = float(np.abs(r[:, 1] - r[0, 1]).max() / scale)
+    out["radius_error"] = float(np.abs(r[:, 2] - 1).max())
+    out["newton_per_step"] = ga.newton_iterations / ga.steps
+    ok = np.all(np.isfinite(r)) and out["radius_error"] < 2e-2
+    if rho_inf < 1:
+        # no growth beyond the time-discretisation error of the energy (1e-4 of the swing)
+        ok = ok and out["energy_gain"] < 1e-4
+    out["passed"] = bool(ok)
+    return out
+
+
+def stiffness(E, nel=8):
+    """The same nondimensional cantilever (k = PL^2/EI = 2) for E from 1e5 to 1e12 Pa."""
+    sec = RectangularSection(0.02, 0.02)
+    m = BeamModel([Bar((0, 0), (1, 0), nel)], "nonlocking", Material(E=E, nu=0.0, rho=7750.0), sec)
+    m.clamp(0, 0.0)
+    m.add_force(0, 1.0, (0.0, -2.0 * E * sec.I))
+    s = StaticSolver(m, initial_increment=0.25)
+    s.solve()
+    v = -m.value(0, 1.0)[1]
+    err = abs(v - elastica_cantilever(2.0)[0])
+    return {"case": "stiffness", "E": E, "v_over_L": v, "error": err,
+            "newton_iterations": int(sum(s.iterations)), "passed": bool(err < 1e-3)}
+
+
+def poisson(nu, law, nel=4):
+    """Tip deflection of the Table 1 cantilever (linear) under each Poisson treatment,
+    relative to the nu = 0 value; whether the law warned."""
+    sec = RectangularSection(0.02, 0.02)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        m = BeamModel([Bar((0, 0), (1, 0), nel)], "nonlocking",
+                      Material(E=TABLE1.E, nu=nu, rho=TABLE1.rho), sec, poisson=law)
+    warned = any("lock" in str(x.message).lower() for x in w)
+    m.clamp(0, 0.0)
+    m.add_force(0, 1.0, (0.0, -1.0))
+    StaticSolver(m, linear=True).solve()
+    ref = tip_deflection_timoshenko(1.0, 1.0, TABLE1.E, sec.I, TABLE1.E / 2, sec.area)
+    ratio = -m.value(0, 1.0)[1] / ref
+    out = {"case": "poisson", "nu": nu, "law": law, "ratio_to_nu0": ratio, "warned": warned}
+    if law == "continuum":
+        # the full law is stiffer by the Poisson locking factor; it must say so from 0.3 on
+        out["passed"] = bool(ratio <= 1 + 1e-9 and (warned or nu <= 0.3))
+    else:
+        out["passed"] = bool(np.isfinite(ratio) and 0.7 < ratio < 1.3)
+    return out
+
+
+def mechanism(theta0, theta_final, n=3, dt=2e-3, t_end=40.0):
+    """Scissor array from theta0 (close to 90 or 0 degrees) to theta_final: a clean stop."""
+    from .structures import ScissorArray, deploy
+
+    arr = ScissorArray(n=n, theta0=theta0)
+    arr.drive_force(-0.1)
+    res = deploy(arr, dt=dt, t_end=t_end, theta_final=math.radians(theta_final),
+                 output_times=[], points=("a4",))
+    th = np.array(res["theta"])
+    out = {"case": "mechanism", "theta0": theta0, "theta_final": theta_final,
+           "stopped": res["stopped"], "t_reached": res["t_reached"], "steps": res["steps"],
+           "finite": bool(np.all(np.isfinite(th))), "hinge_gap": max(res["hinge_gap"])}
+    out["passed"] = bool(res["stopped"] == "theta_final" and out["finite"]
+                         and out["hinge_gap"] < 1e-12)
+    return out

@@ -1,0 +1,107 @@
+"""The envelope of validity (docs/stability.md): a test per row of the table.
+
+scripts/stability_table.py runs the same cases (ancf_ufl.envelope) over the full grid.
+"""
+
+import pytest
+
+from ancf_ufl import envelope as ev
+
+
+@pytest.mark.parametrize("h", [1e-1, 1e-2, 1e-3, 1e-4])
+def test_slenderness_nonlocking_linear(h):
+    r = ev.slenderness(h, nonlinear=False)
+    assert r["passed"], r
+    assert r["condition"] > 1 / h**2  # it grows like (L/h)^2 and is reported
+
+
+@pytest.mark.parametrize("h", [2e-2, 1e-2, 1e-3])
+def test_slenderness_nonlocking_elastica(h):
+    r = ev.slenderness(h)
+    assert r["passed"], r  # h/L = 1e-3 converges, slowly (926 Newton iterations measured)
+
+
+def test_slenderness_limit_found():
+    """h/L = 1e-4: the linear answer is right, the large-deflection load stepping fails
+    (the documented limit) with a clear ConvergenceError message, not a hang or a NaN."""
+    r = ev.slenderness(1e-4)
+    assert abs(r["linear_ratio"] - 1) < 1e-5
+    assert not r["passed"] and r["elastica_error"] == float("inf")
+    assert "Newton failed" in r["note"]
+
+
+def test_slenderness_classical_locks_in_large_deflection():
+    """The classical element: within 1 % of Timoshenko in the linear case with 8 elements,
+    but 4.4 % off the elastica at h/L = 1e-2 (thickness locking in bending): outside."""
+    r = ev.slenderness(1e-2, "classical")
+    assert abs(r["linear_ratio"] - 1) < 1e-2
+    assert 0.02 < r["elastica_error"] < 0.08 and not r["passed"]
+
+
+def test_spin_three_turns():
+    r = ev.spin()
+    assert r["passed"], r
+
+
+@pytest.mark.parametrize("dt,rho", [(1e-4, 0.0), (1e-4, 1.0), (1e-3, 0.0), (1e-3, 0.5),
+                                     (1e-3, 0.9), (1e-3, 1.0), (1e-2, 0.0), (1e-2, 1.0),
+                                     (5e-2, 0.0)])
+def test_time_step_inside_the_envelope(dt, rho):
+    r = ev.time_step(dt, rho)
+    assert r["passed"], r
+
+
+def test_time_step_outside_the_envelope():
+    """Large steps on the nonlinear pendulum: generalized-alpha with rho_inf >= 0.5 gains
+    energy (dt = 1e-2, rho 0.5: 6e-4 of the swing) or blows up (dt = 5e-2, rho 0.9: x 4e3),
+    which the energy check reports; rho_inf = 0 stays dissipative at every step tried."""
+    r = ev.time_step(1e-2, 0.5)
+    assert not r["passed"] and 1e-4 < r["energy_gain"] < 1e-2
+    r = ev.time_step(5e-2, 0.9)
+    assert not r["passed"] and r["energy_gain"] > 1.0
+
+
+@pytest.mark.parametrize("E", [1e5, 1e8, 1e12])
+def test_stiffness_range(E):
+    r = ev.stiffness(E)
+    assert r["passed"], r
+
+
+@pytest.mark.parametrize("law", ["zero", "continuum", "plane_stress", "decoupled"])
+@pytest.mark.parametrize("nu", [0.0, 0.3, 0.49])
+def test_poisson_range(nu, law):
+    r = ev.poisson(nu, law)
+    assert r["passed"], r
+    if law == "continuum" and nu == 0.49:
+        assert r["warned"] and r["ratio_to_nu0"] < 0.1  # locked, and it said so
+
+
+@pytest.mark.parametrize("theta0,theta_final", [(89.0, 60.0), (1.0, 0.5), (80.0, 0.5)])
+def test_mechanism_singularities(theta0, theta_final):
+    r = ev.mechanism(theta0, theta_final)
+    assert r["passed"], r
+
+
+def test_nan_is_detected_with_the_time_it_appeared():
+    """A NaN load from t = 0.0105 s on: the step that meets it fails with the time reached,
+    the state stays the last good one."""
+    import math as m
+
+    import numpy as np
+
+    from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
+    from ancf_ufl.solvers import BeamProblem, ConvergenceError, GeneralizedAlpha
+
+    model = BeamModel([Bar((0, 0), (1, 0), 2)], "nonlocking", TABLE1, RectangularSection(0.02, 0.02))
+    model.clamp(0, 0.0)
+    model.add_force(0, 1.0, (0.0, -1.0))
+    ga = GeneralizedAlpha(BeamProblem(model, load=lambda t: m.nan if t > 0.0105 else 1.0),
+                          dt=1e-3, rho_inf=0.9)
+    q0 = model.create_vector()
+    model.get_state(q0)
+    ga.set_initial_state(q0)
+    with pytest.raises(ConvergenceError) as e:
+        ga.run(1.0)
+    assert e.value.reached == pytest.approx(0.010, abs=1.5e-3)
+    assert "t = 0.01" in str(e.value)
+    assert np.isfinite(ga.q.norm())
