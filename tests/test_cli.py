@@ -264,3 +264,31 @@ def test_failed_run_resumes_with_a_smaller_step(tmp_path):
     assert s["status"] == "complete" and s["t_reached"] == pytest.approx(1.0, abs=1e-9)
     t = np.load(good / "series.npz")["data"][:, 0]
     assert np.all(np.diff(t) > 0) and t[0] == 0.0  # one history: the failed run's rows, then more
+
+
+# every numeric scene parameter: values outside its range, NaN and a wrong type are refused
+# before any solve, in one line, with nothing written
+BAD_VALUES = {
+    "n": ["0", "-1", "2.5", "\"3\""],
+    "length": ["0.0", "-1.0", "nan", "\"1\""],
+    "theta0": ["0.0", "90.0", "nan", "true"],
+    "elements_per_bar": ["0", "-2", "1.5"],
+    "b": ["0.0", "-0.01", "nan"],
+    "t": ["0.0", "-0.0004", "0.006"],  # 0.006: thicker than half the section
+    "dt": ["0.0", "-1e-3", "nan", "[1]"],
+    "t_end": ["0.0", "-1.0", "inf"],
+    "rho_inf": ["-0.1", "1.5", "nan"],
+    "theta_final": ["-95.0", "nan"],
+    "every": ["0.0", "-0.01"],
+    "force": ["nan", "\"down\""],
+}
+
+
+@pytest.mark.parametrize("key,value", [(k, v) for k, vs in BAD_VALUES.items() for v in vs])
+def test_every_bad_scene_value_is_refused(tmp_path, key, value):
+    sc = scene_copy(tmp_path, "fig16_scissor_array.toml", **{key: value})
+    out = tmp_path / "bad"
+    p = ancf("run", sc, "-o", out)
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not out.exists() and not (tmp_path / "bad.partial").exists()

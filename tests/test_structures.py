@@ -200,3 +200,19 @@ def test_shipped_meshes_load(name, length, dofs):
     assert arr.deploy_angle() == pytest.approx(math.radians(80), rel=1e-12)
     with pytest.raises(ModelError, match="not those of an array"):
         ScissorArray(n=3, length=length, theta0=70, mesh_file=path)
+
+
+def test_duplicate_and_bad_joints_are_refused():
+    bars = [Bar((0, 0), (1, 0), 1), Bar((1, 0), (2, 0), 1), Bar((1, 0), (1, 1), 1)]
+    m = BeamModel(bars, material=STEEL, section=PAPER_SECTION)
+    m.join([(0, 1.0), (1, 0.0)], "k")
+    with pytest.raises(ModelError, match="already in k; list all its bars in one joint"):
+        m.join([(1, 0.0), (2, 0.0)])
+    with pytest.raises(ModelError, match="each bar may enter a joint once"):
+        m.join([(2, 0.0), (2, 0.0)])
+    with pytest.raises(ModelError, match="not a node"):
+        m.join([(0, 0.25), (1, 0.25)])
+    with pytest.raises(ModelError, match="bar=7"):
+        m.join([(7, 0.0), (1, 1.0)])
+    with pytest.raises(ModelError, match="force"):
+        m.add_force(0, 1.0, (float("nan"), 0.0))
