@@ -112,10 +112,11 @@ def spin(turns=3.0, omega=2 * math.pi, nel=4, dt=1e-3, E=2e11, rho_inf=0.9):
     return out
 
 
-def time_step(dt, rho_inf, t_end=1.0, nel=2):
-    """The Table 1 pendulum with a time step from small to far beyond the bar's highest
-    frequencies: finite, on its circle, and no energy growth for rho_inf < 1."""
-    sec = RectangularSection(0.02, 0.02)
+def _pendulum(h, dt, rho_inf, nel, t_end, out):
+    """Run the §6.2 pendulum (square section h, Table 1 material, released horizontal);
+    rows (t, total energy / swing energy, tip distance) and Newton iterations per step, or
+    None with ``out`` marked failed and the solver's message."""
+    sec = RectangularSection(h, h)
     m = BeamModel([Bar((0, 0), (1, 0), nel)], "nonlocking", TABLE1, sec, gravity=(0.0, -9.81))
     m.pin(0, 0.0)
     p = BeamProblem(m)
@@ -124,23 +125,32 @@ def time_step(dt, rho_inf, t_end=1.0, nel=2):
     m.get_state(q0)
     ga.set_initial_state(q0)
     rows = []
+    scale = TABLE1.rho * sec.area * 9.81 * 0.5
 
     def obs(t, q, v, a):
         T, U, V = p.energies(q, v)
-        rows.append((t, T + U + V, float(np.linalg.norm(m.value(0, 1.0, "r", q)))))
+        rows.append((t, (T + U + V) / scale, float(np.linalg.norm(m.value(0, 1.0, "r", q)))))
 
-    out = {"case": "time_step", "dt": dt, "rho_inf": rho_inf}
     try:
         ga.run(t_end, obs, output_times=np.linspace(0, t_end, 11))
     except ConvergenceError as e:
         out.update(passed=False, note=str(e))
-        return out
+        return None
     r = np.array(rows)
-    scale = 7750 * 4e-4 * 9.81 * 0.5
-    out["energy_gain"] = float(np.max(r[:, 1] - r[0, 1]) / scale)
-    out["energy_drift"] = float(np.abs(r[:, 1] - r[0, 1]).max() / scale)
-    out["radius_error"] = float(np.abs(r[:, 2] - 1).max())
+    out["energy_gain"] = float(np.max(r[:, 1] - r[0, 1]))
     out["newton_per_step"] = ga.newton_iterations / ga.steps
+    return r
+
+
+def time_step(dt, rho_inf, t_end=1.0, nel=2):
+    """The Table 1 pendulum with a time step from small to far beyond the bar's highest
+    frequencies: finite, on its circle, and no energy growth for rho_inf < 1."""
+    out = {"case": "time_step", "dt": dt, "rho_inf": rho_inf}
+    r = _pendulum(0.02, dt, rho_inf, nel, t_end, out)
+    if r is None:
+        return out
+    out["energy_drift"] = float(np.abs(r[:, 1] - r[0, 1]).max())
+    out["radius_error"] = float(np.abs(r[:, 2] - 1).max())
     ok = np.all(np.isfinite(r)) and out["radius_error"] < 2e-2
     if rho_inf < 1:
         # no growth beyond the time-discretisation error of the energy (1e-4 of the swing)
@@ -200,4 +210,18 @@ def mechanism(theta0, theta_final, n=3, dt=2e-3, t_end=40.0):
            "finite": bool(np.all(np.isfinite(th))), "hinge_gap": max(res["hinge_gap"])}
     out["passed"] = bool(res["stopped"] == "theta_final" and out["finite"]
                          and out["hinge_gap"] < 1e-12)
+    return out
+
+
+def pendulum_slenderness(h_over_L, t_end=0.5, dt=1e-3, nel=4, rho_inf=0.9):
+    """The §6.2 pendulum with a square section h = h/L (Table 1 material): the run stays
+    finite, the bar keeps its length (axial strain < 1e-2) and the energy does not grow;
+    reported: Newton iterations per step, tip position at t_end."""
+    out = {"case": "pendulum_slenderness", "h_over_L": h_over_L}
+    r = _pendulum(h_over_L, dt, rho_inf, nel, t_end, out)
+    if r is None:
+        return out
+    out["tip_distance"] = float(r[-1, 2])
+    out["passed"] = bool(np.all(np.isfinite(r)) and out["energy_gain"] < 1e-4
+                         and 0.9 < out["tip_distance"] < 1.01)
     return out

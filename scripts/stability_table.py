@@ -30,6 +30,9 @@ def main():
             cases.append(("slenderness", lambda h=h, el=el: ev.slenderness(h, el),
                           ("h_over_L", "element", "linear_ratio", "condition", "elastica_error",
                            "newton_iterations")))
+    for h in (1e-1, 1e-2, 1e-3, 1e-4):
+        cases.append(("pendulum_slenderness", lambda h=h: ev.pendulum_slenderness(h),
+                      ("h_over_L", "energy_gain", "tip_distance", "newton_per_step")))
     cases.append(("spin", ev.spin, ("turns", "max_strain_over_kinetic", "length_error",
                                     "energy_drift", "final_angle_error")))
     for dt in (1e-4, 1e-3, 1e-2, 5e-2):

@@ -105,3 +105,16 @@ def test_nan_is_detected_with_the_time_it_appeared():
     assert e.value.reached == pytest.approx(0.010, abs=1.5e-3)
     assert "t = 0.01" in str(e.value)
     assert np.isfinite(ga.q.norm())
+
+
+@pytest.mark.parametrize("h", [1e-1, 1e-2])
+def test_pendulum_slenderness_inside(h):
+    r = ev.pendulum_slenderness(h)
+    assert r["passed"], r
+
+
+def test_pendulum_slenderness_limit():
+    """h/L = 1e-4 with the Table 1 material: the first step fails (NaN in the residual,
+    SNES reason -4) and says so with the time reached, instead of returning nonsense."""
+    r = ev.pendulum_slenderness(1e-4)
+    assert not r["passed"] and "time step failed at t = 0 s" in r["note"]
