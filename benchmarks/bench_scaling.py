@@ -28,17 +28,31 @@ from _common import peak_rss_mb, save, table  # noqa: E402
 
 
 def one_size(n, steps):
+    from petsc4py import PETSc
+
     from ancf_ufl.structures import ScissorArray, deploy
 
-    t0 = time.perf_counter()
-    arr = ScissorArray(n=n, elements_per_bar=2)
-    arr.drive_force(-0.1)
-    setup = time.perf_counter() - t0
-    res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
-    return {"n": n, "dofs": res["dofs"], "setup_s": setup,
-            "ms_per_step": 1e3 * res["wall_time_solve"] / res["steps"],
-            "ms_per_step_total": 1e3 * (res["wall_time_total"]) / res["steps"],
-            "newton_per_step": res["newton_iterations"] / res["steps"], "peak_mb": peak_rss_mb()}
+    out = {"n": n}
+    for lag in (False, True):  # full Newton, then modified Newton (Jacobian lagging)
+        opts = PETSc.Options()
+        if lag:
+            opts["ancf_dyn_snes_lag_jacobian"] = 20
+            opts["ancf_dyn_snes_lag_jacobian_persists"] = ""
+        t0 = time.perf_counter()
+        arr = ScissorArray(n=n, elements_per_bar=2)
+        arr.drive_force(-0.1)
+        setup = time.perf_counter() - t0
+        res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
+        if lag:
+            del opts["ancf_dyn_snes_lag_jacobian"], opts["ancf_dyn_snes_lag_jacobian_persists"]
+            out["ms_per_step_lag"] = 1e3 * res["wall_time_solve"] / res["steps"]
+            continue
+        out.update({"dofs": res["dofs"], "setup_s": setup,
+                    "ms_per_step": 1e3 * res["wall_time_solve"] / res["steps"],
+                    "ms_per_step_total": 1e3 * (res["wall_time_total"]) / res["steps"],
+                    "newton_per_step": res["newton_iterations"] / res["steps"]})
+    out["peak_mb"] = peak_rss_mb()
+    return out
 
 
 def scene(n, t_end):
@@ -73,10 +87,11 @@ def main(argv=None):
     args = p.parse_args(argv)
     rows = [one_size(int(n), args.steps) for n in args.sizes.split(",")]
     table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3",
-          ["n", "DOFs", "setup s", "ms/step", "ms/step all", "Newton/step", "peak MB"],
+          ["n", "DOFs", "setup s", "ms/step", "ms/step all", "Newton/step", "ms/step lag",
+           "peak MB"],
           [[r["n"], r["dofs"], r["setup_s"], r["ms_per_step"], r["ms_per_step_total"],
-            r["newton_per_step"], r["peak_mb"]] for r in rows],
-          ["12d", "12d", "12.2f", "12.3f", "12.3f", "12.2f", "12.0f"])
+            r["newton_per_step"], r["ms_per_step_lag"], r["peak_mb"]] for r in rows],
+          ["12d", "12d", "12.2f", "12.3f", "12.3f", "12.2f", "12.3f", "12.0f"])
     ns = np.array([r["n"] for r in rows], float)
     ms = np.array([r["ms_per_step"] for r in rows])
     slope = float(np.polyfit(np.log(ns[ns >= 10]), np.log(ms[ns >= 10]), 1)[0]) if (ns >= 10).sum() > 1 else float("nan")

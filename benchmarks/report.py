@@ -34,11 +34,13 @@ def main():
     L += ["", "Settings marked **front** are on the error-cost front (no other setting is both",
           "faster and more accurate); `benchmarks/results/front.png` plots it.", "",
           "## Growth with the array size (2 elements per bar, dt = 1e-3)", "",
-          "| n SLEs | DOFs | set-up (s) | ms/step (solve) | ms/step (all) | Newton/step | peak MB |",
-          "|---|---|---|---|---|---|---|"]
+          "| n SLEs | DOFs | set-up (s) | ms/step (solve) | ms/step (all) | Newton/step | "
+          "ms/step, modified Newton | peak MB |",
+          "|---|---|---|---|---|---|---|---|"]
     for r in sc["sizes"]:
         L.append(f"| {r['n']} | {r['dofs']} | {r['setup_s']:.2f} | {r['ms_per_step']:.3f} | "
-                 f"{r['ms_per_step_total']:.3f} | {r['newton_per_step']:.2f} | {r['peak_mb']:.0f} |")
+                 f"{r['ms_per_step_total']:.3f} | {r['newton_per_step']:.2f} | "
+                 f"{r['ms_per_step_lag']:.3f} | {r['peak_mb']:.0f} |")
     L += ["", f"Growth exponent of the time per step for n >= 10: {sc['growth_exponent']:.2f} "
           "(1 is linear).", "",
           f"## MPI: the {sc['mpi']['n']}-SLE array", "",
@@ -76,8 +78,10 @@ def main():
         rows.append(("1 el/bar faster still (modified Newton)", f"{r1l['wall_time_solve']:.2f} s",
                      r1l["wall_time_solve"] < r2l["wall_time_solve"]))
     if big:
-        rows.append(("100-SLE array <= 5 ms per step, one core", f"{big['ms_per_step']:.2f} ms",
-                     big["ms_per_step"] <= 5))
+        rows.append(("100-SLE array <= 5 ms per step, one core (Newton)",
+                     f"{big['ms_per_step']:.2f} ms", big["ms_per_step"] <= 5))
+        rows.append(("the same with modified Newton", f"{big['ms_per_step_lag']:.2f} ms",
+                     big["ms_per_step_lag"] <= 5))
     rows.append(("speed-up >= 1.6 on 2 ranks (100 SLEs)", f"{sc['mpi']['speedup']:.2f}",
                  sc["mpi"]["speedup"] >= 1.6))
     rows.append(("MPI positions equal serial within 1e-10", f"{sc['mpi']['max_position_diff']:.1e} m",
