@@ -37,6 +37,7 @@ demos: $(ENVDEP)
 bench: $(ENVDEP)
 	$(PY) benchmarks/bench_deployment.py
 	$(PY) benchmarks/bench_scaling.py
+	$(PY) benchmarks/bench_profile.py
 	$(PY) benchmarks/report.py
 
 lint:

@@ -56,6 +56,16 @@ def main():
           "(0.6 s with `OMPI_MCA_btl=self,sm`, which scripts/inenv sets; 1.65 s with the "
           f"default transports). The whole one-step process took {sc['process_wall_one_step']:.2f} s.",
           ""]
+    prof_path = HERE / "results" / "profile.json"
+    if prof_path.exists():
+        prof = json.loads(prof_path.read_text())
+        L += ["## Where a step goes (`benchmarks/bench_profile.py`, cProfile, full Newton)", "",
+              "| part | " + " | ".join(f"{n} SLEs (ms/step)" for n in prof) + " |",
+              "|---|" + "---|" * len(prof)]
+        for part in next(iter(prof.values())):
+            L.append(f"| {part} | " + " | ".join(f"{prof[n].get(part, 0):.3f}" for n in prof) + " |")
+        L += ["", "At 100 SLEs the condensed Jacobian assembly (dolfinx_mpc) and the LU take the "
+              "time in equal parts; modified Newton skips most of both.", ""]
     # the targets of issue 7, checked against the numbers above
     def run_of(**kw):
         for d in dep["runs"]:
