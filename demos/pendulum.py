@@ -17,13 +17,12 @@ Run:  scripts/inenv python3 demos/pendulum.py [--element nonlocking|classical|bo
 """
 
 import argparse
-import sys
 import time
 
 import numpy as np
 
 from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
-from ancf_ufl.io import write_json
+from ancf_ufl.io import run_main, write_json
 from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
 
 SEC = RectangularSection(b=0.02, h=0.02)
@@ -139,4 +138,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main() is not None else 1)
+    run_main(main)
