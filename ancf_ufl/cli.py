@@ -30,8 +30,9 @@ OUR_OPTIONS = """PETSc options read by ancf_ufl (defaults in brackets):
     -ancf_dyn_dt_min, -ancf_dyn_dt_max   bounds of adaptive steps [dt/1e4, 100 dt]
     -ancf_dyn_snes_* -ancf_dyn_ksp_* -ancf_dyn_pc_*
         [newtonls, basic, rtol 1e-9, atol 1e-7, stol 1e-12, max_it 25, LU]
-    e.g. -ancf_dyn_snes_monitor, -ancf_dyn_snes_lag_jacobian 20
-         -ancf_dyn_snes_lag_jacobian_persists (modified Newton)
+    -ancf_dyn_snes_lag_jacobian N   [20 at fixed steps: modified Newton, the Jacobian
+        kept across steps, a failed step retried with full Newton; 1: full Newton]
+    e.g. -ancf_dyn_snes_monitor
 """
 
 

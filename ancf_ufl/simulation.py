@@ -293,5 +293,6 @@ class Simulation:
         final = self._row(ga.t, ga.q, ga.v, ga.a, problem.energies(ga.q, ga.v))
         return {"status": status, "stopped": reason, "t_reached": ga.t, "steps": ga.steps,
                 "newton_iterations": ga.newton_iterations, "wall_time_solve": ga.wall_time_solve,
-                "dt": ga.dt, "rho_inf": ga.rho_inf, "final": dict(zip(self.columns(), final)),
+                "dt": ga.dt, "rho_inf": ga.rho_inf, "modified_newton": ga._auto_lag,
+                "full_newton_retries": ga.retries, "final": dict(zip(self.columns(), final)),
                 "time_to_first_step": self.time_to_first_step}

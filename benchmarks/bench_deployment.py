@@ -27,13 +27,13 @@ from ancf_ufl.structures import ScissorArray, deploy  # noqa: E402
 
 
 def set_lag(on):
+    """Modified Newton (the default, lag 20) or full Newton (lag 1) for the next run."""
     opts = PETSc.Options()
     for k in ("ancf_dyn_snes_lag_jacobian", "ancf_dyn_snes_lag_jacobian_persists"):
         if opts.hasName(k):
             del opts[k]
-    if on:
-        opts["ancf_dyn_snes_lag_jacobian"] = 20
-        opts["ancf_dyn_snes_lag_jacobian_persists"] = ""
+    if not on:
+        opts["ancf_dyn_snes_lag_jacobian"] = 1
 
 
 def scissor_run(nel=1, dt=1e-3, rho_inf=0.9, element="nonlocking", poisson="zero", lag=False,
@@ -43,7 +43,7 @@ def scissor_run(nel=1, dt=1e-3, rho_inf=0.9, element="nonlocking", poisson="zero
     arr = ScissorArray(n=3, elements_per_bar=nel, element=element, poisson=poisson)
     arr.drive_force(-0.1)
     res = deploy(arr, dt=dt, rho_inf=rho_inf, t_end=t_end, output_times=times, points=("a4",))
-    set_lag(False)
+    set_lag(True)
     h = np.array(res["points"]["a4"])[:, 1:3]
     return h, res["wall_time_solve"], time.perf_counter() - t0, res["steps"], res["newton_iterations"]
 

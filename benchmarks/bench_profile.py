@@ -30,6 +30,7 @@ def profile(n, steps):
 
     from ancf_ufl.structures import ScissorArray, deploy
 
+    PETSc.Options()["ancf_dyn_snes_lag_jacobian"] = 1  # full Newton: every part every step
     arr = ScissorArray(n=n, elements_per_bar=2)
     arr.drive_force(-0.1)
     pr = cProfile.Profile()
@@ -46,7 +47,7 @@ def profile(n, steps):
     callbacks = sum(cum.get(k, 0.0) for k in list(PARTS)[1:3])
     per = {k: 1e3 * v / res["steps"] for k, v in cum.items()}
     per["of which: LU and the rest of SNES (C)"] = 1e3 * max(step - callbacks, 0.0) / res["steps"]
-    del PETSc
+    del PETSc.Options()["ancf_dyn_snes_lag_jacobian"]
     return per, res
 
 

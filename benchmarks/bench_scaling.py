@@ -35,18 +35,17 @@ def one_size(n, steps):
     out = {"n": n}
     for lag in (False, True):  # full Newton, then modified Newton (Jacobian lagging)
         opts = PETSc.Options()
-        if lag:
-            opts["ancf_dyn_snes_lag_jacobian"] = 20
-            opts["ancf_dyn_snes_lag_jacobian_persists"] = ""
+        if not lag:  # full Newton; modified Newton is the default
+            opts["ancf_dyn_snes_lag_jacobian"] = 1
         t0 = time.perf_counter()
         arr = ScissorArray(n=n, elements_per_bar=2)
         arr.drive_force(-0.1)
         setup = time.perf_counter() - t0
         res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
         if lag:
-            del opts["ancf_dyn_snes_lag_jacobian"], opts["ancf_dyn_snes_lag_jacobian_persists"]
             out["ms_per_step_lag"] = 1e3 * res["wall_time_solve"] / res["steps"]
             continue
+        del opts["ancf_dyn_snes_lag_jacobian"]
         out.update({"dofs": res["dofs"], "setup_s": setup,
                     "ms_per_step": 1e3 * res["wall_time_solve"] / res["steps"],
                     "ms_per_step_total": 1e3 * (res["wall_time_total"]) / res["steps"],
@@ -101,7 +100,7 @@ def main(argv=None):
     tmp = Path(tempfile.mkdtemp())
     sc = scene(args.mpi_n, args.steps * 1e-3)
     mpi = {}
-    for r in (1, 2):
+    for r in (1, 2):  # the default: modified Newton
         s, wall = ancf_run(r, sc, tmp / f"n{r}", ("-ancf_dyn_snes_atol", "1e-12"))
         mpi[r] = {"wall_time_solve": s["wall_time_solve"], "wall_process": wall,
                   "ms_per_step": 1e3 * s["wall_time_solve"] / s["steps"], "final": s["final"]}

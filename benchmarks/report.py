@@ -22,7 +22,7 @@ def main():
          "Error: the largest distance of a4 from the reference run (4 non-locking elements per",
          "bar, dt = 2.5e-4) over the output times (every 0.1 s). Loop: the time in the SNES solves;",
          "total: the whole run, set-up and output included.", "",
-         "| element | el/bar | dt | rho_inf | Poisson | modified Newton | error (m) | loop (s) | total (s) | Newton/step |",
+         "| element | el/bar | dt | rho_inf | Poisson | modified Newton (default) | error (m) | loop (s) | total (s) | Newton/step |",
          "|---|---|---|---|---|---|---|---|---|---|"]
     for i, d in enumerate(dep["runs"]):
         mark = " **front**" if i in dep["front"] else ""
@@ -79,18 +79,18 @@ def main():
     big = next((r for r in sc["sizes"] if r["n"] == 100), None)
     rows = []
     if r2:
-        rows.append(("3-SLE, 2 el/bar, dt = 1e-3, time loop <= 2.4 s (Newton)",
+        rows.append(("3-SLE, 2 el/bar, dt = 1e-3, time loop <= 2.4 s (full Newton)",
                      f"{r2['wall_time_solve']:.2f} s", r2["wall_time_solve"] <= 2.4))
     if r2l:
-        rows.append(("the same with modified Newton (-ancf_dyn_snes_lag_jacobian 20)",
+        rows.append(("the same with modified Newton (the default)",
                      f"{r2l['wall_time_solve']:.2f} s", r2l["wall_time_solve"] <= 2.4))
     if r1l and r2l:
-        rows.append(("1 el/bar faster still (modified Newton)", f"{r1l['wall_time_solve']:.2f} s",
+        rows.append(("1 el/bar faster still (the default)", f"{r1l['wall_time_solve']:.2f} s",
                      r1l["wall_time_solve"] < r2l["wall_time_solve"]))
     if big:
-        rows.append(("100-SLE array <= 5 ms per step, one core (Newton)",
+        rows.append(("100-SLE array <= 5 ms per step, one core (full Newton)",
                      f"{big['ms_per_step']:.2f} ms", big["ms_per_step"] <= 5))
-        rows.append(("the same with modified Newton", f"{big['ms_per_step_lag']:.2f} ms",
+        rows.append(("the same with modified Newton (the default)", f"{big['ms_per_step_lag']:.2f} ms",
                      big["ms_per_step_lag"] <= 5))
     rows.append(("speed-up >= 1.6 on 2 ranks (100 SLEs)", f"{sc['mpi']['speedup']:.2f}",
                  sc["mpi"]["speedup"] >= 1.6))

@@ -144,17 +144,26 @@ def test_divergence_keeps_the_results_and_exits_3(tmp_path):
     assert (out / "checkpoint.npz").exists()
 
 
-def test_checkpoint_restart_reproduces_the_run(tmp_path):
+@pytest.mark.parametrize("newton,tol", [("full", 1e-12), ("modified", 1e-7)])
+def test_checkpoint_restart_reproduces_the_run(tmp_path, newton, tol):
+    """Exactly with full Newton; with the default modified Newton the restart starts from a
+    fresh Jacobian where the uninterrupted run had a lagged one: equal to the Newton
+    tolerance (positions in m; accelerations amplify it by 1/(beta dt^2))."""
     sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.3")
+    extra = ["-ancf_dyn_snes_lag_jacobian", "1"] if newton == "full" else []
     full, half, rest = tmp_path / "full", tmp_path / "half", tmp_path / "rest"
-    assert ancf("run", sc, "-o", full, "-q").returncode == 0
+    assert ancf("run", sc, "-o", full, "-q", *extra).returncode == 0
     assert ancf("run", sc, "-o", half, "-q", "--checkpoint-every", "50",
-                "-ancf_dyn_t_end", "0.15").returncode == 0
-    p = ancf("run", sc, "-o", rest, "-q", "--restart", half / "checkpoint.npz")
+                "-ancf_dyn_t_end", "0.15", *extra).returncode == 0
+    p = ancf("run", sc, "-o", rest, "-q", "--restart", half / "checkpoint.npz", *extra)
     assert p.returncode == 0, p.stderr
-    a, b = np.load(full / "series.npz")["data"], np.load(rest / "series.npz")["data"]
+    z = np.load(full / "series.npz")
+    a, b = z["data"], np.load(rest / "series.npz")["data"]
     assert a.shape == b.shape
-    assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+    pos = [i for i, c in enumerate(z["columns"]) if str(c).endswith(("_x", "_y"))]
+    assert np.abs(a[:, pos] - b[:, pos]).max() < tol
+    if newton == "full":
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
 def test_mpirun_two_ranks_equals_serial(tmp_path):

@@ -21,8 +21,9 @@ written out so that the initial acceleration is the consistent one
 Options (prefix ``ancf_dyn_``): ``-ancf_dyn_rho_inf`` (default 0.9 unless given
 in Python), every ``-ancf_dyn_snes_*`` / ``-ancf_dyn_ksp_*`` / ``-ancf_dyn_pc_*``
 option (defaults: Newton, basic line search, rtol 1e-9, atol 1e-7 N, stol 1e-12, LU).
-``-ancf_dyn_snes_lag_jacobian N -ancf_dyn_snes_lag_jacobian_persists`` gives
-modified Newton (the shift is constant at fixed h). Adaptive steps in
+Modified Newton is the default at fixed steps (Jacobian rebuilt every 20 iterations and
+kept across steps; a failed step is retried with full Newton);
+``-ancf_dyn_snes_lag_jacobian 1`` gives full Newton. Adaptive steps in
 :meth:`GeneralizedAlpha.run`: ``-ancf_dyn_adapt_tol TOL`` (allowed local error
 of the coordinates per step, m; off by default), ``-ancf_dyn_dt_min``,
 ``-ancf_dyn_dt_max`` (default dt/1e4 and 100 dt).
@@ -40,6 +41,7 @@ from petsc4py import PETSc
 from .static import ConvergenceError, set_default_options
 
 PREFIX = "ancf_dyn_"
+LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
 DEFAULTS = {
     "snes_type": "newtonls",
     "snes_linesearch_type": "basic",
@@ -107,18 +109,36 @@ class GeneralizedAlpha:
         ref = weakref.ref(self)
         self.snes.setFunction(lambda s, x, b: ref()._F(s, x, b), self.b)
         self.snes.setJacobian(lambda s, x, A, P: ref()._J(s, x, A, P), self.J)
-        self.snes.setFromOptions()
-        self.t = 0.0
-        self.steps = 0
-        self.rejected = 0
-        self.newton_iterations = 0
-        self.wall_time_solve = 0.0
         # adaptive steps (run() only): -ancf_dyn_adapt_tol = allowed local error (m)
         tol = opts.getReal(prefix + "adapt_tol", 0.0)
         self.adapt_tol = tol if tol > 0 else None
+        # Modified Newton by default at fixed steps (the shift is constant): the Jacobian
+        # is rebuilt every LAG iterations and kept across steps; a step that fails with a
+        # lagged Jacobian is retried with a fresh one. -ancf_dyn_snes_lag_jacobian N (1:
+        # full Newton) overrides; adaptive steps use full Newton.
+        self.prefix = prefix
+        self._auto_lag = not opts.hasName(prefix + "snes_lag_jacobian") and not self.adapt_tol
+        self._set_lag(LAG if self._auto_lag else None)
+        self.t = 0.0
+        self.steps = 0
+        self.rejected = 0
+        self.retries = 0
+        self.newton_iterations = 0
+        self.wall_time_solve = 0.0
         self.dt_min = opts.getReal(prefix + "dt_min", self.dt * 1e-4)
         self.dt_max = opts.getReal(prefix + "dt_max", self.dt * 100)
         self.err = p.create_vector() if self.adapt_tol else None
+
+    def _set_lag(self, lag):
+        """setFromOptions, with the Jacobian lag ``lag`` for this SNES only (None: as the
+        options say); petsc4py has no setter for it, so it goes through the database."""
+        opts, pre = PETSc.Options(), self.prefix
+        if lag is not None:
+            opts[pre + "snes_lag_jacobian"] = lag
+            opts[pre + "snes_lag_jacobian_persists"] = "true"
+        self.snes.setFromOptions()
+        if lag is not None:
+            del opts[pre + "snes_lag_jacobian"], opts[pre + "snes_lag_jacobian_persists"]
 
     # -- state -----------------------------------------------------------
     def set_initial_state(self, q0, v0=None, t0=0.0):
@@ -192,9 +212,19 @@ class GeneralizedAlpha:
         self.p.set_constrained(self.x, self.t + h)
         t0 = time.perf_counter()
         self.snes.solve(None, self.x)
-        self.wall_time_solve += time.perf_counter() - t0
         reason = self.snes.getConvergedReason()
         its = self.snes.getIterationNumber()
+        if (reason <= 0 or not np.isfinite(self.x.norm())) and self._auto_lag:
+            # retry the step with full Newton from the same predictor
+            self.retries += 1
+            self.x.waxpy(b * h * h, self.a, self.pred)
+            self.p.set_constrained(self.x, self.t + h)
+            self._set_lag(1)
+            self.snes.solve(None, self.x)
+            self._set_lag(LAG)
+            reason = self.snes.getConvergedReason()
+            its += self.snes.getIterationNumber()
+        self.wall_time_solve += time.perf_counter() - t0
         if reason <= 0 or not np.isfinite(self.x.norm()):
             raise ConvergenceError(
                 f"time step failed at t = {self.t:.6g} s (to {self.t + h:.6g} s), SNES reason "
