@@ -64,8 +64,10 @@ def scene(n, t_end):
     return f
 
 
-def ancf_run(ranks, scene_file, out, extra=()):
+def ancf_run(ranks, scene_file, out, extra=(), cache=None):
     env = dict(os.environ)
+    if cache is not None:  # the FFCx/dolfinx JIT cache lives in $XDG_CACHE_HOME/fenics
+        env["XDG_CACHE_HOME"] = str(cache)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "ancf_ufl", "run", str(scene_file), "-o", str(out), "-q", *extra]
     if ranks > 1:
@@ -115,12 +117,15 @@ def main(argv=None):
     out["mpi"] = {"n": args.mpi_n, "runs": mpi, "speedup": speed, "max_position_diff": diff}
     # warm start: the 3-SLE scene for one step, twice (the first may compile)
     one = scene(3, 1e-3)
-    runs = [ancf_run(1, one, tmp / f"w{i}") for i in range(2)]
+    cold_cache = tmp / "cold-cache"
+    runs = [ancf_run(1, one, tmp / f"w{i}", cache=cold_cache) for i in range(2)]
     first = [s["time_to_first_step"] for s, _ in runs]
     print(f"ancf-ufl run of the 3-SLE scene: {first[1]:.2f} s from loading ancf_ufl to the "
-          f"first step with a warm FFCx cache ({first[0]:.2f} s the first time here); the "
-          f"whole process for one step took {runs[1][1]:.2f} s\n")
+          f"first step with a warm FFCx cache, {first[0]:.2f} s with a cold (empty) one: "
+          f"{first[0] - first[1]:.2f} s of form compilation; the whole process for one step "
+          f"took {runs[1][1]:.2f} s warm\n")
     out["time_to_first_step_warm"] = first[1]
+    out["time_to_first_step_cold"] = first[0]
     out["process_wall_one_step"] = runs[1][1]
     save("scaling", out)
 

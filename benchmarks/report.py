@@ -52,7 +52,9 @@ def main():
           f"final positions: {sc['mpi']['max_position_diff']:.1e} m.", "",
           "## Start-up", "",
           f"`ancf-ufl run` of the 3-SLE scene: {sc['time_to_first_step_warm']:.2f} s from "
-          "loading ancf_ufl to the first step with a warm FFCx cache. Most of it is MPI_Init "
+          "loading ancf_ufl to the first step with a warm FFCx cache, "
+          f"{sc.get('time_to_first_step_cold', float('nan')):.2f} s with an empty one (the "
+          "difference is the JIT compilation of the forms). Most of the warm time is MPI_Init "
           "(0.6 s with `OMPI_MCA_btl=self,sm`, which scripts/inenv sets; 1.65 s with the "
           f"default transports). The whole one-step process took {sc['process_wall_one_step']:.2f} s.",
           ""]
