@@ -182,7 +182,8 @@ def cmd_info():
         print(f"dolfinx {dolfinx.__version__}, basix {basix.__version__}, ufl {ufl.__version__}, "
               f"petsc4py {petsc4py.__version__}")
         print(f"MPI size {MPI.COMM_WORLD.size}")
-        print(f"FFCx cache {os.path.expanduser('~/.cache/fenics')}")
+        cache = os.path.join(os.getenv("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "fenics")
+        print(f"FFCx cache {cache}")  # dolfinx.jit's default (XDG_CACHE_HOME moves it)
     return 0
 
 
