@@ -203,7 +203,7 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
         for key, lev in levels.items():
             if key not in crossings and th <= lev < state["theta"]:
                 f = (state["theta"] - lev) / (state["theta"] - th)
-                crossings[key] = state["t"] + f * dt
+                crossings[key] = state["t"] + f * (ga.t - state["t"])  # also adaptive steps
         state.update(theta=th, t=ga.t)
         if progress is not None:
             progress(ga.t, th)

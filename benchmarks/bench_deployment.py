@@ -37,13 +37,18 @@ def set_lag(on):
 
 
 def scissor_run(nel=1, dt=1e-3, rho_inf=0.9, element="nonlocking", poisson="zero", lag=False,
-                t_end=11.0, times=None):
+                t_end=11.0, times=None, adapt=None):
     set_lag(lag)
+    opts = PETSc.Options()
+    if adapt:  # adaptive steps from dt on (full Newton: the shift changes with dt)
+        opts["ancf_dyn_adapt_tol"] = adapt
     t0 = time.perf_counter()
     arr = ScissorArray(n=3, elements_per_bar=nel, element=element, poisson=poisson)
     arr.drive_force(-0.1)
     res = deploy(arr, dt=dt, rho_inf=rho_inf, t_end=t_end, output_times=times, points=("a4",))
     set_lag(True)
+    if adapt:
+        del opts["ancf_dyn_adapt_tol"]
     h = np.array(res["points"]["a4"])[:, 1:3]
     return h, res["wall_time_solve"], time.perf_counter() - t0, res["steps"], res["newton_iterations"]
 
@@ -63,6 +68,7 @@ def main(argv=None):
         dict(nel=1, rho_inf=0.5), dict(nel=1, rho_inf=1.0),
         dict(nel=2, element="classical"), dict(nel=1, poisson="continuum"),
         dict(nel=1, lag=True), dict(nel=2, lag=True),
+        dict(nel=1, adapt=1e-5), dict(nel=1, adapt=1e-6), dict(nel=2, adapt=1e-6),
     ]
     if args.quick:
         settings = settings[:2]
@@ -71,8 +77,9 @@ def main(argv=None):
         h, solve, total, steps, newton = scissor_run(t_end=t_end, times=times, **s)
         err = float(np.linalg.norm(h - ref, axis=1).max())
         kw = {"nel": 1, "dt": 1e-3, "rho_inf": 0.9, "element": "nonlocking", "poisson": "zero",
-              "lag": False, **s}
-        rows.append([kw["nel"], kw["dt"], kw["rho_inf"], kw["element"], kw["poisson"],
+              "lag": False, "adapt": None, **s}
+        rows.append([kw["nel"], kw["dt"] if not kw["adapt"] else f"adapt {kw['adapt']:g}",
+                     kw["rho_inf"], kw["element"], kw["poisson"],
                      "yes" if kw["lag"] else "no", err, solve, total, newton / steps])
         data.append({**kw, "error": err, "wall_time_solve": solve, "wall_time_total": total,
                      "steps": steps, "newton_per_step": newton / steps})
@@ -98,7 +105,8 @@ def main(argv=None):
     print("on the error-cost front (fastest first):")
     for i in front:
         d = data[i]
-        print(f"  {d['element']:10s} el/bar {d.get('nel', '-')}, dt {d.get('dt', '-')}, "
+        dt_ = f"adaptive, tol {d['adapt']:g} m" if d.get("adapt") else f"dt {d.get('dt', '-')}"
+        print(f"  {d['element']:10s} el/bar {d.get('nel', '-')}, {dt_}, "
               f"rho_inf {d.get('rho_inf', '-')}, lag {d.get('lag', '-')}: error {d['error']:.2e} m, "
               f"{d['wall_time_total']:.2f} s")
     try:
@@ -110,7 +118,8 @@ def main(argv=None):
         fig, ax = plt.subplots(figsize=(7, 5))
         for i, d in enumerate(data):
             ax.loglog(d["wall_time_total"], max(d["error"], 1e-12), "o" if i in front else "x")
-            ax.annotate(f"{d['element'][:4]} {d.get('nel', '')} {d.get('dt', '')}"
+            ax.annotate(f"{d['element'][:4]} {d.get('nel', '')} "
+                        f"{('ad' + format(d['adapt'], 'g')) if d.get('adapt') else d.get('dt', '')}"
                         f"{' lag' if d.get('lag') else ''}", (d["wall_time_total"], d["error"]),
                         fontsize=7)
         ax.set(xlabel="wall time (s)", ylabel="max error of a4 (m)",

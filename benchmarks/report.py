@@ -26,7 +26,8 @@ def main():
          "|---|---|---|---|---|---|---|---|---|---|"]
     for i, d in enumerate(dep["runs"]):
         mark = " **front**" if i in dep["front"] else ""
-        L.append(f"| {d['element']}{mark} | {d.get('nel', '-')} | {d.get('dt', '-')} | "
+        dt_ = f"adaptive, tol {d['adapt']:g} m" if d.get("adapt") else d.get("dt", "-")
+        L.append(f"| {d['element']}{mark} | {d.get('nel', '-')} | {dt_} | "
                  f"{d.get('rho_inf', '-')} | {d.get('poisson', '-')} | "
                  f"{'yes' if d.get('lag') else 'no' if 'lag' in d else '-'} | {d['error']:.2e} | "
                  f"{d['wall_time_solve']:.2f} | {d['wall_time_total']:.2f} | "

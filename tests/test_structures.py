@@ -216,3 +216,25 @@ def test_duplicate_and_bad_joints_are_refused():
         m.join([(7, 0.0), (1, 1.0)])
     with pytest.raises(ModelError, match="force"):
         m.add_force(0, 1.0, (float("nan"), 0.0))
+
+
+def test_adaptive_deployment():
+    """-ancf_dyn_adapt_tol in deploy(): far fewer steps than dt = 1e-3 over the slow phase,
+    the same time to 10 degrees as the rigid model, output times hit exactly."""
+    from petsc4py import PETSc
+
+    opts = PETSc.Options()
+    opts["ancf_dyn_adapt_tol"] = 1e-5
+    try:
+        arr = ScissorArray(n=3)
+        arr.drive_force(-0.1)
+        res = deploy(arr, dt=1e-3, t_end=15.0, theta_final=math.radians(10.0),
+                     output_times=[1.0, 5.0, 9.0], points=("a4",))
+    finally:
+        del opts["ancf_dyn_adapt_tol"]
+    rig = RigidScissorArray.like(arr, force_y=-0.1)
+    assert res["stopped"] == "theta_final"
+    assert res["steps"] < 11330 / 2  # measured 3052 steps to 11 s
+    assert res["t_theta_final"] == pytest.approx(rig.time_to_angle(arr.theta0, math.radians(10)),
+                                                 abs=0.02)
+    assert [round(r[0], 12) for r in res["points"]["a4"][:3]] == [1.0, 5.0, 9.0]

@@ -259,88 +259,80 @@ class GeneralizedAlpha:
     def run(self, t_end: float, observe=None, output_times=None):
         """Step to t_end; observe(t, q, v, a) at each output time (default every step).
 
-        Output times are hit exactly when they are multiples of dt; otherwise
-        the first step at or past each time reports.
+        Fixed steps: an output time is reported by the first step at or past it
+        (exactly on it when it is a multiple of dt). Adaptive steps (adapt_tol)
+        land on the output times and t_end. Raises ConvergenceError if a step
+        fails (the state is the last good one).
         """
-        outs = None if output_times is None else sorted(float(t) for t in output_times)
-        k = 0
-        if observe is not None and (outs is None or (outs and outs[0] <= self.t + 1e-12)):
-            observe(self.t, self.q, self.v, self.a)
-            k = 1 if outs else 0
-        if self.adapt_tol:
-            return self._run_adaptive(t_end, observe, outs, k)
-        n = int(round((t_end - self.t) / self.dt))
-        for _ in range(n):
-            self.step()
-            if observe is None:
-                continue
-            if outs is None:
+        if output_times is None:
+            if observe is not None:
                 observe(self.t, self.q, self.v, self.a)
-            else:
-                while k < len(outs) and outs[k] <= self.t + 1e-6 * self.dt:
-                    observe(self.t, self.q, self.v, self.a)
-                    k += 1
-        return self
-
-
-    def _run_adaptive(self, t_end, observe, outs, k):
-        """Adaptive steps; steps are shortened to land on the output times and t_end."""
-        eps = 1e-12 * max(1.0, abs(t_end))
-        while self.t < t_end - eps:
-            target = t_end if outs is None or k >= len(outs) else min(t_end, outs[k])
-            proposed = self.dt
-            clipped = self.t + proposed > target - eps
-            if clipped:
-                self.dt = target - self.t
-            if not self.step():
-                continue
-            if clipped:
-                self.dt = max(self.dt, min(proposed, self.dt_max))
-                self.t = target  # exactly, not up to round-off
-            if observe is None:
-                continue
-            if outs is None:
-                observe(self.t, self.q, self.v, self.a)
-            else:
-                while k < len(outs) and outs[k] <= self.t + eps:
-                    observe(self.t, self.q, self.v, self.a)
-                    k += 1
+            every = None if observe is None else (
+                lambda ga: observe(ga.t, ga.q, ga.v, ga.a))
+            reason = march(self, t_end, [], lambda *a: None, every)
+        else:
+            reason = march(self, t_end, output_times, observe or (lambda *a: None))
+        if reason.startswith("diverged"):
+            raise self.last_error
         return self
 
 
 def march(ga, t_end, output_times, record, after_step=None):
-    """Fixed steps of ``ga`` from its time to t_end; returns why it stopped.
+    """Steps of ``ga`` from its time to t_end; returns why it stopped.
 
     ``record(t, q, v, a)`` runs at every output time at or after the start
-    (the first step at or past it), ``after_step(ga)`` after every step: a
-    non-empty string it returns stops the run (the state is recorded once
-    more). A failed step stops with "diverged: ..." and the last good state
-    in ``ga``. Returns "t_end", the after_step reason or the divergence.
+    (fixed steps: the first step at or past it; adaptive steps land on it),
+    ``after_step(ga)`` after every accepted step: a non-empty string it
+    returns stops the run (the state is recorded once more). A failed step
+    stops with "diverged: ..." (the exception in ``ga.last_error``) and the
+    last good state in ``ga``. Returns "t_end", the after_step reason or the
+    divergence.
     """
     outs = sorted(float(t) for t in output_times)
     eps = 1e-6 * ga.dt  # accumulated round-off of t over many steps
-    k = 0
-    while k < len(outs) and outs[k] < ga.t - eps:
-        k += 1
-    last = None
-    if k < len(outs) and outs[k] <= ga.t + eps:
+    k = [0]
+    while k[0] < len(outs) and outs[k[0]] < ga.t - eps:
+        k[0] += 1
+    last = [None]
+    if k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
         record(ga.t, ga.q, ga.v, ga.a)
-        last = ga.t
-        k += 1
-    for _ in range(int(round((t_end - ga.t) / ga.dt))):
-        try:
-            ga.step()
-        except ConvergenceError as e:
-            return f"diverged: {e}"
-        while k < len(outs) and outs[k] <= ga.t + eps:
-            record(ga.t, ga.q, ga.v, ga.a)
-            last = ga.t
-            k += 1
-        reason = after_step(ga) if after_step is not None else None
-        if reason:
-            if last is None or last < ga.t:
+        last[0] = ga.t
+        k[0] += 1
+
+    def steps():
+        if not ga.adapt_tol:
+            for _ in range(int(round((t_end - ga.t) / ga.dt))):
+                ga.step()
+                yield
+            return
+        tol_t = 1e-12 * max(1.0, abs(t_end))
+        while ga.t < t_end - tol_t:
+            target = t_end if k[0] >= len(outs) else min(t_end, outs[k[0]])
+            proposed = ga.dt
+            clipped = ga.t + proposed > target - tol_t
+            if clipped:
+                ga.dt = target - ga.t
+            if not ga.step():
+                continue
+            if clipped:
+                ga.dt = max(ga.dt, min(proposed, ga.dt_max))
+                ga.t = target  # exactly, not up to round-off
+            yield
+
+    try:
+        for _ in steps():
+            while k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
                 record(ga.t, ga.q, ga.v, ga.a)
-            return reason
+                last[0] = ga.t
+                k[0] += 1
+            reason = after_step(ga) if after_step is not None else None
+            if reason:
+                if last[0] is None or last[0] < ga.t:
+                    record(ga.t, ga.q, ga.v, ga.a)
+                return reason
+    except ConvergenceError as e:
+        ga.last_error = e
+        return f"diverged: {e}"
     return "t_end"
 
 
