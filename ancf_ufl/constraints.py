@@ -220,22 +220,22 @@ class _AffineRows:
     def __init__(self, model, rows):
         self.model = model
         self.rows = rows
-        need = sorted({g for _, fp in rows for g, _ in fp})
         self.active = model.comm.allreduce(len(rows), op=MPI.SUM) > 0
-        self._need = model.comm.allgather(need)
+        # the owned fixed DOFs some rank needs, as (global, local) pairs, found once
+        wanted = set()
+        for part in model.comm.allgather(sorted({g for _, fp in rows for g, _ in fp})):
+            wanted.update(part)
+        V = model.V
+        n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+        loc = np.asarray(model.fixed_dofs, dtype=np.int32)
+        loc = loc[loc < n_owned]
+        g, _ = global_dofs(V, loc)
+        self._mine = [(int(gi), int(li)) for gi, li in zip(g, loc) if int(gi) in wanted]
 
     def values(self):
         """{global fixed DOF: current value} for the DOFs some rank needs."""
-        m, V = self.model, self.model.V
-        n_owned = V.dofmap.index_map.size_local * V.dofmap.index_map_bs
-        own = {}
-        loc = np.asarray(m.fixed_dofs, dtype=np.int32)
-        loc = loc[loc < n_owned]
-        g, _ = global_dofs(V, loc)
-        wanted = set().union(*map(set, self._need))
-        for gi, li in zip(g, loc):
-            if int(gi) in wanted:
-                own[int(gi)] = float(m.bc_values.x.array[li])
+        m = self.model
+        own = {g: float(m.bc_values.x.array[li]) for g, li in self._mine}
         if m.comm.size == 1:
             return own
         out = {}

@@ -247,6 +247,14 @@ class BeamModel:
             return out
         return self.comm.allreduce(out, op=MPI.SUM)
 
+    def joint_gap(self, f=None) -> float:
+        """Largest distance between the nodes of one pin joint in f (0 up to round-off)."""
+        gap = 0.0
+        for nodes in self._joints:
+            p = [self.value(b, fr, "r", f) for b, fr in nodes]
+            gap = max(gap, max(float(np.linalg.norm(pi - p[0])) for pi in p[1:]))
+        return gap
+
     # -- reference configuration -------------------------------------------
     def _reference_configuration(self):
         """q0: r_c = X, r_y = n (the straight bars), by :meth:`project` (exact)."""
@@ -430,6 +438,17 @@ class BeamModel:
         return mass_density(uc, uy, vc, vy, self.material.rho, self.section_rule) * \
             ufl.dx(metadata={"quadrature_degree": 6})
 
+    def gravity_potential_form(self):
+        """-rho int (A0 g.r_c + A1 g.r_y) ds: the potential of gravity (UFL), or None."""
+        if not any(self.gravity):
+            return None
+        rc, ry = ufl.split(self.q)
+        ys, ws = self.section_rule
+        A0, A1 = float(sum(ws)), float(sum(w * y for y, w in zip(ys, ws)))
+        g = ufl.as_vector(self.gravity)
+        return -self.material.rho * (A0 * ufl.dot(g, rc) + A1 * ufl.dot(g, ry)) * \
+            ufl.dx(metadata={"quadrature_degree": 4})
+
     def _external_potential(self, load_factor):
         """-(work of gravity, line loads and moments) as a UFL form, or None if there is none.
 
@@ -439,11 +458,7 @@ class BeamModel:
         rc, ry = ufl.split(self.q)
         terms = []
         if any(self.gravity):
-            ys, ws = self.section_rule
-            A0, A1 = float(sum(ws)), float(sum(w * y for y, w in zip(ys, ws)))
-            self.g = fem.Constant(self.mesh, np.array(self.gravity))
-            terms.append(-self.material.rho * (A0 * ufl.dot(self.g, rc) + A1 * ufl.dot(self.g, ry))
-                         * ufl.dx(metadata={"quadrature_degree": 4}))
+            terms.append(self.gravity_potential_form())
         if self._line_loads:
             cells = np.arange(len(self.cell_bar), dtype=np.int32)
             ct = dolfinx.mesh.meshtags(self.mesh, self.mesh.topology.dim, cells,
@@ -509,6 +524,8 @@ class BeamModel:
         self.residual = fem.form(R)
         self.tangent = fem.form(ufl.derivative(R, self.q, du))
         self.energy = fem.form(self.strain_energy_form())
+        Vg = self.gravity_potential_form()
+        self.gravity_energy = None if Vg is None else fem.form(Vg)
         self.mass = fem.form(self.mass_form())
         # supports and drives -> Dirichlet DOFs
         spec = self._resolve_supports()

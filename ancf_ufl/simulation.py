@@ -192,17 +192,10 @@ class Simulation:
             row += [*r, *vel, *acc, th]
         if self.scene["output"]["energies"]:
             row += list(energies) if energies is not None else [0.0, m.strain_energy(), 0.0]
-        row.append(self._gap(q))
+        row.append(m.joint_gap(q))
         if self.array is not None:
             row.append(self.array.deploy_angle(q))
         return row
-
-    def _gap(self, q):
-        m, gap = self.model, 0.0
-        for nodes in m._joints:
-            p = [m.value(b, fr, "r", q) for b, fr in nodes]
-            gap = max(gap, max(float(np.linalg.norm(pi - p[0])) for pi in p[1:]))
-        return gap
 
     def run(self, results, progress=None, checkpoint_every=0, restart=None):
         """Solve, streaming rows to ``results``; returns the summary dict."""

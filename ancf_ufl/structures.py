@@ -135,13 +135,7 @@ class ScissorArray:
 
     def hinge_gap(self, f=None) -> float:
         """Largest distance between nodes of one joint (0 up to round-off)."""
-        gap = 0.0
-        for nodes in self.nodes.values():
-            if len(nodes) < 2:
-                continue
-            p = [self.model.value(b, fr, "r", f) for b, fr in nodes]
-            gap = max(gap, max(float(np.linalg.norm(pi - p[0])) for pi in p[1:]))
-        return gap
+        return self.model.joint_gap(f)
 
     # -- drives ---------------------------------------------------------------
     def drive_force(self, force_y=-0.1):
@@ -174,7 +168,7 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
     problem = BeamProblem(model)
     ga = GeneralizedAlpha(problem, dt=dt, rho_inf=rho_inf)
     q0 = model.create_vector()
-    with q0.localForm() as ql:
+    with q0.localForm() as ql:  # from the reference configuration, whatever model.q holds
         ql.array[:model.n_owned] = model.q0.x.array[:model.n_owned]
     ga.set_initial_state(q0)
     q0.destroy()
@@ -184,7 +178,7 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
     hist = {p: [] for p in points}
     thetas, times, gaps = [], [], []
     crossings = {}
-    state = {"theta": array.deploy_angle(), "t": 0.0, "k": 0}
+    state = {"theta": array.deploy_angle(), "t": 0.0}
     levels = {"t_theta_10deg": math.radians(10.0)}
     if theta_final is not None:
         levels["t_theta_final"] = float(theta_final)

@@ -118,10 +118,9 @@ def main(argv=None):
     out["wall_time_total"] = time.perf_counter() - t0
 
     if args.figure:
-        import matplotlib
+        from ancf_ufl.plots import pyplot, save
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = pyplot()
 
         fig, ax = plt.subplots(1, 2, figsize=(11, 4))
         x = np.linspace(0, L, 50)
@@ -136,9 +135,7 @@ def main(argv=None):
         ax[1].set(xlabel="X (m)", ylabel="Y (m)", aspect="equal",
                   title=f"large deflection, {ne} non-locking elements")
         ax[1].legend()
-        fig.tight_layout()
-        fig.savefig(args.figure, dpi=120)
-        print(f"\nfigure: {args.figure}")
+        save(fig, args.figure, dpi=120)
     if args.json:
         write_json(args.json, out)
     return out

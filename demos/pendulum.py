@@ -107,10 +107,9 @@ def main(argv=None):
                    for el, r in runs.items()}
     out["wall_time_total"] = time.perf_counter() - t0
     if args.figure or args.shapes:
-        import matplotlib
+        from ancf_ufl.plots import pyplot, save
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = pyplot()
     if args.figure:
         fig, ax = plt.subplots(figsize=(7, 4))
         for el, r in runs.items():
@@ -119,9 +118,7 @@ def main(argv=None):
         ax.set(xlabel="t (s)", ylabel="X displacement of the tip A (m)",
                title="Fig. 14: flexible pendulum")
         ax.legend(loc="best")
-        fig.tight_layout()
-        fig.savefig(args.figure, dpi=120)
-        print(f"figure: {args.figure}")
+        save(fig, args.figure, dpi=120)
     if args.shapes:
         fig, ax = plt.subplots(figsize=(6, 5))
         for el, style in zip(runs, ("-", "--")):
@@ -129,9 +126,7 @@ def main(argv=None):
                 ax.plot(rc[:, 0], rc[:, 1], style, label=f"{el}, t = {t:.2f} s")
         ax.set(xlabel="X (m)", ylabel="Y (m)", aspect="equal", title="Fig. 15: deformed shapes")
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(args.shapes, dpi=120)
-        print(f"figure: {args.shapes}")
+        save(fig, args.shapes, dpi=120)
     if args.json:
         write_json(args.json, out)
     return out

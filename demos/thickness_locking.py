@@ -104,10 +104,9 @@ def main(argv=None):
         print(f"{el:12s} {rot:12.5f} {M * L / (2 * EI):9.5f} {th:13.5f}")
     out["wall_time_total"] = time.perf_counter() - t0
     if args.figure:
-        import matplotlib
+        from ancf_ufl.plots import pyplot, save
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = pyplot()
 
         fig, ax = plt.subplots(figsize=(7, 3.5))
         R = EI / M
@@ -118,9 +117,7 @@ def main(argv=None):
             ax.plot(rc[:, 0], rc[:, 1], style, lw=2, label=name)
         ax.set(xlabel="X (m)", ylabel="Y (m)", title="Table 3: simply supported beam, end moments")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(args.figure, dpi=120)
-        print(f"\nfigure: {args.figure}")
+        save(fig, args.figure, dpi=120)
     if args.json:
         write_json(args.json, out)
     return out

@@ -33,12 +33,11 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
 
 import numpy as np
 from petsc4py import PETSc
 
-from .static import ConvergenceError, set_default_options
+from .static import ConvergenceError, create_snes, set_default_options
 
 PREFIX = "ancf_dyn_"
 LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
@@ -104,12 +103,8 @@ class GeneralizedAlpha:
         self.b = p.create_vector()
         self.x = p.create_vector()
         self.J = p.create_matrix()
-        self.snes = PETSc.SNES().create(p.comm)
-        self.snes.setOptionsPrefix(prefix)
-        ref = weakref.ref(self)
-        self.snes.setFunction(lambda s, x, b: ref()._F(s, x, b), self.b)
-        self.snes.setJacobian(lambda s, x, A, P: ref()._J(s, x, A, P), self.J)
-        # adaptive steps (run() only): -ancf_dyn_adapt_tol = allowed local error (m)
+        self.snes = create_snes(p.comm, prefix, self, self.b, self.J)
+        # adaptive steps (run() and march()): -ancf_dyn_adapt_tol = allowed local error (m)
         tol = opts.getReal(prefix + "adapt_tol", 0.0)
         self.adapt_tol = tol if tol > 0 else None
         # Modified Newton by default at fixed steps (the shift is constant): the Jacobian
@@ -349,7 +344,6 @@ class BeamProblem:
     def __init__(self, model, load=None):
         import dolfinx.fem as fem
         import dolfinx.fem.petsc as fem_petsc
-        import ufl
 
         self._fp = fem_petsc
         model.compile()
@@ -361,14 +355,6 @@ class BeamProblem:
         self.mass_full.assemble()
         self._tmp = fem_petsc.create_vector(model.V)
         self._vfull = fem.Function(model.V)
-        rc, ry = ufl.split(model.q)
-        self.gravity_form = None
-        if any(model.gravity):
-            ys, ws = model.section_rule
-            A0, A1 = float(sum(ws)), float(sum(w * y for y, w in zip(ys, ws)))
-            g = ufl.as_vector(model.gravity)
-            self.gravity_form = fem.form(-model.material.rho * (A0 * ufl.dot(g, rc)
-                                                                + A1 * ufl.dot(g, ry)) * ufl.dx)
 
     def create_vector(self):
         return self.model.create_vector()
@@ -422,6 +408,6 @@ class BeamProblem:
         m.set_state(q)
         U = self.comm.allreduce(fem.assemble_scalar(m.energy), op=MPI.SUM)
         V = 0.0
-        if self.gravity_form is not None:
-            V = self.comm.allreduce(fem.assemble_scalar(self.gravity_form), op=MPI.SUM)
+        if m.gravity_energy is not None:
+            V = self.comm.allreduce(fem.assemble_scalar(m.gravity_energy), op=MPI.SUM)
         return T, U, V

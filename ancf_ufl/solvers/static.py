@@ -49,6 +49,20 @@ def set_default_options(prefix: str, defaults: dict):
             opts[prefix + k] = v
 
 
+def create_snes(comm, prefix, owner, b, A):
+    """A SNES under ``prefix`` calling owner._F(snes, x, b) and owner._J(snes, x, A, P).
+
+    The callbacks hold the owner weakly: no reference cycle, so the PETSc objects are
+    freed when the solver goes out of scope, at the same point on every rank.
+    """
+    snes = PETSc.SNES().create(comm)
+    snes.setOptionsPrefix(prefix)
+    ref = weakref.ref(owner)
+    snes.setFunction(lambda s, x, f: ref()._F(s, x, f), b)
+    snes.setJacobian(lambda s, x, J, P: ref()._J(s, x, J, P), A)
+    return snes
+
+
 class StaticSolver:
     """Newton-Raphson with adaptive load stepping for a BeamModel."""
 
@@ -65,13 +79,7 @@ class StaticSolver:
         self.A = model.create_matrix()
         self.b = model.create_vector()
         self.x = model.create_vector()
-        self.snes = PETSc.SNES().create(model.comm)
-        self.snes.setOptionsPrefix(prefix)
-        # Callbacks hold the solver weakly: no reference cycle, so the PETSc objects are
-        # freed when the solver goes out of scope, at the same point on every rank.
-        ref = weakref.ref(self)
-        self.snes.setFunction(lambda snes, x, b: ref()._F(snes, x, b), self.b)
-        self.snes.setJacobian(lambda snes, x, A, P: ref()._J(snes, x, A, P), self.A)
+        self.snes = create_snes(model.comm, prefix, self, self.b, self.A)
         self.snes.setFromOptions()
         if linear:
             self.snes.setType("ksponly")
