@@ -9,6 +9,13 @@ import time as _time
 #: when the package started to load (before dolfinx): the start of a run's set-up clock
 T_IMPORT = _time.perf_counter()
 
+import os as _os  # noqa: E402
+
+# UCX's memory hooks (libucs, loaded with Open MPI) take 0.4 s when MPI loads and serve
+# RDMA registration caches only; a run on one machine (shared memory) does not use them.
+# Set UCX_MEM_EVENTS=yes before starting to keep them (benchmarks/bench_scaling.py).
+_os.environ.setdefault("UCX_MEM_EVENTS", "no")
+
 from ._stack import check_stack  # noqa: E402
 
 check_stack()

@@ -90,6 +90,8 @@ def _petsc(scene_petsc, cli_args):
         raise SceneError(f"unexpected argument {cli_args[0]!r}: one scene per run; PETSc "
                          "options start with '-', e.g. -ancf_dyn_snes_monitor")
     opts.insertString(" ".join(cli_args))
+    if opts.hasName("log_view"):  # PETSc started before these options: start its log now
+        PETSc.Log.begin()
 
 
 def cmd_run(args, extra):

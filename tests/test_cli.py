@@ -301,3 +301,11 @@ def test_every_bad_scene_value_is_refused(tmp_path, key, value):
     assert p.returncode == 2, (p.stdout, p.stderr)
     assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
     assert not out.exists() and not (tmp_path / "bad.partial").exists()
+
+
+def test_log_view_prints_petsc_events(tmp_path):
+    """-log_view on the command line: PETSc had started before the option was read, so the
+    log is started then (it used to end the run with 'PetscLogHandler ... not started')."""
+    p = ancf("run", SCENES / "table2_cantilever.toml", "-o", tmp_path / "lv", "-q", "-log_view")
+    assert p.returncode == 0, p.stderr
+    assert "SNESSolve" in p.stdout and "PETSC ERROR" not in p.stderr
