@@ -157,7 +157,7 @@ def build_constraint(model, joints, coupled):
 
     Rows are collected as slave -> masters in global indices, masters that
     are themselves slaves (a joined end of a classical bar) are substituted,
-    and each rank adds the rows of the slaves it owns. Returns (mpc, number of
+    and each rank adds the rows of the slaves it owns or has as ghosts. Returns (mpc, number of
     slave coordinates in the whole model).
     """
     import dolfinx_mpc
@@ -188,15 +188,24 @@ def build_constraint(model, joints, coupled):
     fixed = set()
     for part in comm.allgather([int(g) for g in g_fixed]):
         fixed.update(part)
+    # dolfinx_mpc wants the rows of the slaves each rank sees: owned, and ghosts (a
+    # joint on a node that cells of two ranks share, e.g. where the partition cuts a bar);
+    # with owned slaves only, the condensed matrices were wrong there (mass 2 % off).
+    imap, bs = V.dofmap.index_map, V.dofmap.index_map_bs
+    ghost_block = {int(g): imap.size_local + k for k, g in enumerate(imap.ghosts)}
     slaves, masters, coeffs, owners, offsets = [], [], [], [], [0]
     affine = []  # (slave local, [(fixed master global, coeff)])
     for (gs, os_), ms in sorted(rows.items()):
-        if os_ != comm.rank:
+        if os_ == comm.rank:
+            local = _local_of_global(V, gs)
+        elif gs // bs in ghost_block:
+            local = ghost_block[gs // bs] * bs + gs % bs
+        else:
             continue
         res = resolve(ms)
-        slaves.append(_local_of_global(V, gs))
+        slaves.append(local)
         fixed_part = [(gm, c) for (gm, om), c in res if gm in fixed]
-        if fixed_part:
+        if fixed_part and os_ == comm.rank:
             affine.append((slaves[-1], fixed_part))
         for (gm, om), c in res:
             if gm in fixed:

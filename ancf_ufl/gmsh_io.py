@@ -26,6 +26,7 @@ import numpy as np
 from mpi4py import MPI
 
 from .bars import Bar
+from .partition import coordinate_partitioner
 
 
 class FrameworkError(ValueError):
@@ -169,7 +170,9 @@ def model_from_gmsh(comm=MPI.COMM_WORLD, path=None, builder=None):
         raise FrameworkError(f"{path or 'gmsh model'}: {err}")
     bars, points, tags = comm.bcast(info, root=0)
     try:
-        md = dgmsh.model_to_mesh(gmsh.model if comm.rank == 0 else None, comm, 0, gdim=2)
+        x = dgmsh.extract_geometry(gmsh.model) if comm.rank == 0 else np.zeros((0, 3))
+        md = dgmsh.model_to_mesh(gmsh.model if comm.rank == 0 else None, comm, 0, gdim=2,
+                                 partitioner=coordinate_partitioner(x))
     finally:
         if comm.rank == 0:
             gmsh.finalize()

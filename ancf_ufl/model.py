@@ -37,6 +37,7 @@ from .energy import (
     mass_density,
     strain_energy_density,
 )
+from .partition import coordinate_partitioner
 from .sections import Section
 
 KINDS = ("r", "r_x", "r_y")
@@ -102,7 +103,8 @@ class BeamModel:
             if comm.rank != 0:
                 pts, cells = np.zeros((0, 2)), np.zeros((0, 2), dtype=np.int64)
             coord_el = ufl.Mesh(_coordinate_element())
-            self.mesh = dolfinx.mesh.create_mesh(comm, cells, coord_el, pts)
+            self.mesh = dolfinx.mesh.create_mesh(comm, cells, coord_el, pts,
+                                                 partitioner=coordinate_partitioner(pts))
             orig = np.asarray(self.mesh.topology.original_cell_index, dtype=np.int64)
             self.cell_bar = owner[orig] if len(owner) else owner  # bar of each local cell
         else:  # e.g. from gmsh (ancf_ufl.gmsh_io): cell_bar from the physical curves
