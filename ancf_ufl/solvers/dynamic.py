@@ -20,7 +20,8 @@ written out so that the initial acceleration is the consistent one
 
 Options (prefix ``ancf_dyn_``): ``-ancf_dyn_rho_inf`` (default 0.9 unless given
 in Python), every ``-ancf_dyn_snes_*`` / ``-ancf_dyn_ksp_*`` / ``-ancf_dyn_pc_*``
-option (defaults: Newton, basic line search, rtol 1e-9, atol 1e-7 N, stol 1e-12, LU).
+option (defaults: Newton, basic line search, rtol 1e-9, atol 1e-7 N, stol 1e-12, LU;
+on more than one rank the substructuring LU of :mod:`ancf_ufl.solvers.substructure`).
 Modified Newton is the default at fixed steps (Jacobian rebuilt every 20 iterations and
 kept across steps; a failed step is retried with full Newton);
 ``-ancf_dyn_snes_lag_jacobian 1`` gives full Newton. Adaptive steps in
@@ -49,8 +50,7 @@ DEFAULTS = {
     "snes_stol": 1e-12,
     "snes_max_it": 25,
     "ksp_type": "preonly",
-    "pc_type": "lu",
-}
+}  # the PC (LU, or substructuring LU on several ranks) is chosen in GeneralizedAlpha
 
 
 def time_setting(name: str, given, default: float, prefix=PREFIX) -> float:
@@ -94,6 +94,7 @@ class GeneralizedAlpha:
             rho_inf = opts.getReal(prefix + "rho_inf", 0.9)
         self.rho_inf = rho_inf
         self.am, self.af, self.gamma, self.beta = chung_hulbert(rho_inf)
+        user_pc = opts.hasName(prefix + "pc_type")
         set_default_options(prefix, DEFAULTS)
         p = problem
         self.q, self.v, self.a = p.create_vector(), p.create_vector(), p.create_vector()
@@ -114,6 +115,15 @@ class GeneralizedAlpha:
         self.prefix = prefix
         self._auto_lag = not opts.hasName(prefix + "snes_lag_jacobian") and not self.adapt_tol
         self._set_lag(LAG if self._auto_lag else None)
+        if not user_pc:  # an exact solve: LU, or on several ranks the substructuring LU
+            pc = self.snes.getKSP().getPC()
+            if p.comm.size > 1:
+                from .substructure import SubstructureLU
+
+                pc.setType("python")
+                pc.setPythonContext(SubstructureLU())
+            else:
+                pc.setType("lu")
         self.t = 0.0
         self.steps = 0
         self.rejected = 0

@@ -1,0 +1,190 @@
+"""An exact parallel solve for frameworks cut into few-joint pieces: substructuring LU.
+
+A framework partitioned along its length (:mod:`ancf_ufl.partition`) gives each
+rank p a block of rows of the (condensed) Jacobian that couples to the other ranks
+only through a handful of interface DOFs, those of the joints at the cuts. With D
+the block diagonal of the rank-local blocks D_p and E the injection of the
+interface DOFs Gamma, the matrix is
+
+    A = D + E O E^T,    O: the couplings between interface DOFs of different ranks,
+
+and the Sherman-Morrison-Woodbury identity solves it exactly with one local
+solve per rank and one exchange of |Gamma| numbers:
+
+    y = D^-1 b,  z = E^T y,  x = y - W (O C^-1) z,
+    W = D^-1 E,  C = I + (E^T D^-1 E) O   (|Gamma| x |Gamma|, dense, on every rank).
+
+The set-up (with each new Jacobian) factorises D_p with PETSc's sequential LU,
+solves for the |Gamma_p| columns of W_p and forms C; it needs D_p nonsingular,
+which holds for the generalized-alpha Jacobian shift M + K (M positive definite,
+the shift ~ 1/h^2 large). It is therefore the default of the dynamic solver on
+more than one rank (``-ancf_dyn_pc_type python
+-ancf_dyn_pc_python_type ancf_ufl.solvers.substructure.SubstructureLU``), where
+MUMPS spent 1.2 ms per solve on the 100-SLE array against 0.3 ms for the serial LU
+(benchmarks/bench_scaling.py). On one rank it is the plain LU of the matrix. Not
+for the static solver: a rank's piece of an unsupported framework has a singular
+stiffness block.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+
+class SubstructureLU:
+    """petsc4py PCPYTHON context: the exact Woodbury solve above."""
+
+    def __init__(self):
+        self.ksp = None
+        self.k = 0
+        self._pattern = None
+
+    def _interface(self, P, comm):
+        """The coupled pairs of ranks and the columns of U (fixed pattern): found once.
+
+        For ranks p, q with B = A[rows of p, columns of q] != 0, the side with fewer
+        coupled rows is the hub h (the other o); with B = A[r_h, c_o] (r_h: rows of h
+        coupled to o, c_o the columns of o they touch), the coupling is
+        E_h B E_o^T + E_o B^T E_h^T = U V^T with U = [E_h, E_o B^T], V = [E_o B^T, E_h]:
+        2 |r_h| columns, |r_h| on each rank, so both ranks do the same work.
+        """
+        r0, r1 = P.getOwnershipRange()
+        nloc = r1 - r0
+        ranges = np.array(comm.allgather((r0, r1)))
+        indptr, cols, _ = P.getValuesCSR()
+        rows = np.repeat(np.arange(nloc, dtype=np.int64), np.diff(indptr)) + r0
+        off = (cols < r0) | (cols >= r1)
+        owner = np.searchsorted(ranges[:, 1], cols[off], side="right")
+        coupled = {}
+        for q in np.unique(owner):  # the ranks this one couples to (a few)
+            sel = owner == q
+            coupled[int(q)] = (np.unique(rows[off][sel]), np.unique(cols[off][sel]))
+        sizes = comm.allgather({q: len(r) for q, (r, _) in coupled.items()})
+        me = comm.rank
+        pairs = []  # (hub, other) over all coupled pairs, in the same order on every rank
+        for p in range(comm.size):
+            for q, n in sorted(sizes[p].items()):
+                if p < q:
+                    m = sizes[q].get(p, 0)
+                    pairs.append((p, q) if (n, p) <= (m, q) else (q, p))
+        self.pairs = pairs
+        # global columns of U: per pair, |r_h| hub columns (on h), then |r_h| on o
+        owners, partner, blocks = [], [], []
+        for h, o in pairs:
+            n = sizes[h][o]
+            base = len(owners)
+            owners += [h] * n + [o] * n
+            partner += list(range(base + n, base + 2 * n)) + list(range(base, base + n))
+            blocks.append((h, o, base, n))
+        self.k = k = len(owners)
+        if k == 0:
+            return
+        owners = np.array(owners)
+        self.partner = np.array(partner)
+        self.mycols = np.flatnonzero(owners == me)
+        self.blocks = blocks
+        self.coupled = coupled
+        self.r0 = r0
+        kp = len(self.mycols)
+        self.U = np.zeros((nloc, kp))
+        self.Umat = PETSc.Mat().createDense((nloc, kp), comm=PETSc.COMM_SELF)
+        self.Umat.setUp()
+        self.X = PETSc.Mat().createDense((nloc, kp), comm=PETSc.COMM_SELF)
+        self.X.setUp()
+        counts = np.array([np.sum(owners == p) for p in range(comm.size)], dtype=np.int64)
+        self.counts = counts
+        self.displs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        self._cols_of_rank = [np.flatnonzero(owners == p) for p in range(comm.size)]
+        self.order = np.argsort(np.concatenate(self._cols_of_rank))  # gathered -> global
+        self.tbuf = np.zeros(k)
+        self.kbuf = np.zeros(sum(int(c) ** 2 for c in counts))
+        self.kcounts = counts ** 2
+        self.kdispls = np.concatenate([[0], np.cumsum(self.kcounts)[:-1]]).astype(np.int64)
+        self.col_of = {}  # global column -> position among mine
+        for i, c in enumerate(self.mycols):
+            self.col_of[int(c)] = i
+        self.t = np.zeros(kp)
+        self.w = np.zeros(kp)
+
+    def _fill_U(self, P, comm):
+        """U_p from the current coupling blocks B (hubs read theirs; all are shared)."""
+        me = comm.rank
+        mine = {}
+        for h, o, base, n in self.blocks:
+            if h == me:
+                r, c = self.coupled[o]
+                mine[(h, o)] = (c, P.getValues(r.astype(np.int32), c.astype(np.int32)))
+        allB = {}
+        for d in comm.allgather(mine):
+            allB.update(d)
+        self.U[:] = 0.0
+        for h, o, base, n in self.blocks:
+            if h == me:  # identity columns at the coupled rows
+                r, _ = self.coupled[o]
+                j = [self.col_of[base + i] for i in range(n)]
+                self.U[r - self.r0, j] = 1.0
+            elif o == me:  # B^T columns on this rank's coupled DOFs
+                c, B = allB[(h, o)]
+                j = [self.col_of[base + n + i] for i in range(n)]
+                self.U[np.ix_(c - self.r0, j)] = B.T
+        self.Umat.getDenseArray(readonly=False)[:] = self.U
+        self.Umat.assemble()
+
+    # -- PCPYTHON interface ---------------------------------------------------
+    def setUp(self, pc):
+        _, P = pc.getOperators()
+        comm = P.getComm().tompi4py()
+        nloc = P.getLocalSize()[0]
+        D = P.getDiagonalBlock() if comm.size > 1 else P
+        if self.ksp is None:
+            self.ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+            self.ksp.setType("preonly")
+            self.ksp.getPC().setType("lu")
+            self.ksp.setOptionsPrefix((pc.getOptionsPrefix() or "") + "sub_")
+            self.ksp.setFromOptions()  # e.g. -ancf_dyn_sub_pc_factor_mat_ordering_type
+            self.b = PETSc.Vec().createSeq(nloc, comm=PETSc.COMM_SELF)
+            self.y = self.b.duplicate()
+        self.ksp.setOperators(D)
+        self.ksp.setUp()  # numeric factorisation (the symbolic one is kept)
+        self.comm = comm
+        if comm.size == 1:
+            return
+        if self._pattern is not P:
+            self._interface(P, comm)
+            self._pattern = P
+        if self.k == 0:
+            return
+        self._fill_U(P, comm)
+        self.ksp.getPC().getFactorMatrix().matSolve(self.Umat, self.X)
+        self.W = self.X.getDenseArray()  # D_p^-1 U_p
+        Kp = self.U.T @ self.W  # U[:, a]^T W[:, b] for a, b among this rank's columns
+        comm.Allgatherv(np.ascontiguousarray(Kp.ravel()),
+                        [self.kbuf, self.kcounts, self.kdispls, MPI.DOUBLE])
+        k = self.k
+        C = np.eye(k)
+        for p, gcols in enumerate(self._cols_of_rank):  # (V^T W)[i, j] = U[:, partner(i)]^T W[:, j]
+            cp = len(gcols)
+            if cp:
+                Kblk = self.kbuf[self.kdispls[p]:self.kdispls[p] + cp * cp].reshape(cp, cp)
+                C[np.ix_(self.partner[gcols], gcols)] += Kblk
+        self.Cmine = np.linalg.inv(C)[self.mycols, :]
+
+    def apply(self, pc, b, x):
+        self.b.setArray(b.getArray(readonly=True))
+        xa = x.getArray()
+        self.y.placeArray(xa)  # the local solve writes into x
+        self.ksp.solve(self.b, self.y)
+        self.y.resetArray()
+        if self.k == 0:
+            return
+        np.dot(self.U.T, xa, out=self.t)  # U_p^T y
+        self.comm.Allgatherv(self.t, [self.tbuf, self.counts, self.displs, MPI.DOUBLE])
+        t = self.tbuf[self.order]  # in global column order
+        s = t[self.partner]  # V^T y
+        np.dot(self.Cmine, s, out=self.w)
+        xa -= self.W @ self.w
+
+    def view(self, pc, viewer):
+        viewer.printfASCII(f"  substructuring LU (Woodbury), {self.k} coupling columns\n")
