@@ -238,3 +238,110 @@ def test_adaptive_deployment():
     assert res["t_theta_final"] == pytest.approx(rig.time_to_angle(arr.theta0, math.radians(10)),
                                                  abs=0.02)
     assert [round(r[0], 12) for r in res["points"]["a4"][:3]] == [1.0, 5.0, 9.0]
+
+
+def test_coordinate_partitioner_cuts_the_array_across_its_length():
+    """The partitioner deals the cells out in equal blocks along x: with 2 parts, the
+    bars of SLEs 1-5 of a 10-SLE array go to part 0 and those of SLEs 6-10 to part 1
+    (dolfinx's graph partitioner scattered the bars: 304 constraint ghosts per rank on
+    100 SLEs, against 8 now)."""
+    from ancf_ufl.bars import bar_mesh_arrays
+    from ancf_ufl.partition import coordinate_partitioner
+
+    arr = ScissorArray(n=10, elements_per_bar=2, comm=MPI.COMM_SELF)
+    bars, _ = arr.geometry(2)
+    pts, cells, owner = bar_mesh_arrays(bars)
+    x = np.column_stack([pts, np.zeros(len(pts))])
+    dest = coordinate_partitioner(x)(MPI.COMM_SELF, 2, None, [cells.ravel()]).array
+    assert len(dest) == len(cells) == 40
+    assert np.count_nonzero(dest == 0) == 20
+    sle = owner // 2  # bars a_i b_(i+1), b_i a_(i+1) are SLE i
+    assert np.all(dest[sle <= 4] == 0) and np.all(dest[sle >= 5] == 1)
+    one = coordinate_partitioner(x)(MPI.COMM_SELF, 1, None, [cells.ravel()]).array
+    assert not one.any()
+
+
+@pytest.mark.mpi
+def test_substructure_lu_solves_the_jacobian_exactly():
+    """The default parallel solve of the dynamic solver (Woodbury over the cut joints)
+    against PETSc's LU (MUMPS on 2 ranks) on the generalized-alpha Jacobian of a
+    10-SLE array; on 2 ranks the cut leaves 8 coupling columns."""
+    from petsc4py import PETSc
+
+    from ancf_ufl.solvers.substructure import SubstructureLU
+
+    comm = MPI.COMM_WORLD
+    arr = ScissorArray(n=10, elements_per_bar=2, comm=comm)
+    arr.drive_force(-0.1)
+    m = arr.model
+    ga = GeneralizedAlpha(BeamProblem(m), 1e-3)
+    x = m.create_vector()
+    m.get_state(x)
+    A = m.create_matrix()
+    ga._J(None, x, A, A)
+    b = A.createVecLeft()
+    b.setArray(np.sin(np.arange(*b.getOwnershipRange())))  # the same b on any rank count
+    ref, sol, r = b.duplicate(), b.duplicate(), b.duplicate()
+    solvers = []
+    for kind in ("lu", "substructure"):
+        ksp = PETSc.KSP().create(comm)
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        if kind == "lu":
+            pc.setType("lu")
+            if comm.size > 1:
+                pc.setFactorSolverType("mumps")
+        else:
+            pc.setType("python")
+            ctx = SubstructureLU()
+            pc.setPythonContext(ctx)
+        solvers.append(ksp)
+    solvers[0].solve(b, ref)
+    solvers[1].solve(b, sol)
+    A.mult(sol, r)
+    r.axpy(-1.0, b)
+    assert r.norm() < 1e-12 * b.norm()
+    sol.axpy(-1.0, ref)
+    assert sol.norm() < 1e-12 * ref.norm()
+    if comm.size <= 2:  # one rank: the plain LU; two: the joints of the cut SLE
+        assert ctx.k == (0, 8)[comm.size - 1]
+    # a new Jacobian (other state): the set-up is redone, still exact
+    x.scale(1.0 + 1e-3)
+    ga._J(None, x, A, A)
+    for ksp in solvers:
+        ksp.setOperators(A)
+    solvers[0].solve(b, ref)
+    solvers[1].solve(b, sol)
+    sol.axpy(-1.0, ref)
+    assert sol.norm() < 1e-12 * ref.norm()
+    for ksp in solvers:
+        ksp.destroy()
+
+
+@pytest.mark.mpi
+def test_condensed_matrices_equal_serial_with_a_joint_on_the_cut():
+    """On 2 ranks the coordinate partition of a 3-SLE array (2 elements per bar) cuts
+    the middle SLE's bars at their centres, so the central pivot joint sits on nodes
+    that cells of both ranks share (its slaves are ghosts on one rank). The condensed
+    mass and Jacobian must not depend on it: dolfinx_mpc needs the constraint rows of
+    ghost slaves as well (with owned slaves only the mass was 1.6 % off)."""
+    from petsc4py import PETSc
+
+    norms = []
+    for comm in (MPI.COMM_WORLD, MPI.COMM_SELF):
+        arr = ScissorArray(n=3, elements_per_bar=2, comm=comm)
+        arr.drive_force(-0.1)
+        m = arr.model
+        p = BeamProblem(m)
+        x = m.create_vector()
+        m.get_state(x)
+        A = m.create_matrix()
+        m.assemble_tangent(x, A)
+        b = m.create_vector()
+        m.assemble_residual(x, b)
+        F = PETSc.NormType.FROBENIUS
+        norms.append(np.array([p.mass.norm(F), A.norm(F), b.norm()]))
+    assert np.allclose(norms[0][:2], norms[1][:2], rtol=1e-12, atol=0)
+    # the residual at rest is the drive (0.1 N) plus round-off of the internal forces
+    assert abs(norms[0][2] - norms[1][2]) < 1e-8
