@@ -148,16 +148,17 @@ class SubstructureLU:
             self.y = self.b.duplicate()
         self.ksp.setOperators(D)
         self.ksp.setUp()  # numeric factorisation (the symbolic one is kept)
+        self.F = self.ksp.getPC().getFactorMatrix()
         self.comm = comm
         if comm.size == 1:
             return
-        if self._pattern is not P:
+        if self._pattern != P.handle:  # a new matrix (petsc4py wraps the same one anew)
             self._interface(P, comm)
-            self._pattern = P
+            self._pattern = P.handle
         if self.k == 0:
             return
         self._fill_U(P, comm)
-        self.ksp.getPC().getFactorMatrix().matSolve(self.Umat, self.X)
+        self.F.matSolve(self.Umat, self.X)
         self.W = self.X.getDenseArray()  # D_p^-1 U_p
         Kp = self.U.T @ self.W  # U[:, a]^T W[:, b] for a, b among this rank's columns
         comm.Allgatherv(np.ascontiguousarray(Kp.ravel()),
@@ -175,7 +176,7 @@ class SubstructureLU:
         self.b.setArray(b.getArray(readonly=True))
         xa = x.getArray()
         self.y.placeArray(xa)  # the local solve writes into x
-        self.ksp.solve(self.b, self.y)
+        self.F.solve(self.b, self.y)  # the factors' triangular solves (no KSP around them)
         self.y.resetArray()
         if self.k == 0:
             return
