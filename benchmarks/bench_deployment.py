@@ -3,11 +3,12 @@
 Error: the largest distance of a4 (pendulum: the tip) from a converged reference over
 the output times (every 0.1 s, up to t_end); cost: wall time of the time loop (SNES
 solves) and of the whole run. Knobs: elements per bar, dt, rho_inf, element type,
-Poisson treatment, modified Newton (Jacobian lagging), and the rigid model. Prints a
+Poisson treatment, modified Newton (Jacobian lagging), and the rigid model; each setting
+is run --reps times and the fastest run counts (timings vary up to 2x here). Prints a
 table per structure, the settings on the error-cost front, and writes
 benchmarks/results/deployment.json and benchmarks/results/front.png.
 
-Run:  scripts/inenv python3 benchmarks/bench_deployment.py [--t-end 11.0] [--quick]
+Run:  scripts/inenv python3 benchmarks/bench_deployment.py [--t-end 11.0] [--quick] [--reps 2]
 """
 
 import argparse
@@ -57,6 +58,8 @@ def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--t-end", type=float, default=11.0)
     p.add_argument("--quick", action="store_true", help="fewer settings (for a smoke test)")
+    p.add_argument("--reps", type=int, default=2,
+                   help="runs of each setting; the fastest counts (shared machines vary 2x)")
     args = p.parse_args(argv)
     t_end = args.t_end
     times = np.round(np.arange(0.0, t_end + 1e-9, 0.1), 10)
@@ -74,7 +77,10 @@ def main(argv=None):
         settings = settings[:2]
     rows, data = [], []
     for s in settings:
-        h, solve, total, steps, newton = scissor_run(t_end=t_end, times=times, **s)
+        runs = [scissor_run(t_end=t_end, times=times, **s) for _ in range(max(1, args.reps))]
+        h, _, _, steps, newton = runs[0]  # the same numbers each time; the time varies
+        solve = min(r[1] for r in runs)
+        total = min(r[2] for r in runs)
         err = float(np.linalg.norm(h - ref, axis=1).max())
         kw = {"nel": 1, "dt": 1e-3, "rho_inf": 0.9, "element": "nonlocking", "poisson": "zero",
               "lag": False, "adapt": None, **s}

@@ -5,13 +5,21 @@ Newton solves (set_state = copy + MPC back-substitution, residual and Jacobian a
 with the MPC condensation) is split from the rest of the SNES solve (the LU
 factorisation and solves, in C). Writes benchmarks/results/profile.json.
 
+Then the same parts with the defaults (modified Newton; on 2 ranks the substructuring
+LU) for the 100-SLE array on 1 and 2 ranks (mpirun), timed by wrapping the callbacks:
+where the 2-rank run does not gain.
+
 Run:  scripts/inenv python3 benchmarks/bench_profile.py [--steps 200]
 """
 
 import argparse
 import cProfile
+import json
+import os
 import pstats
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -51,10 +59,70 @@ def profile(n, steps):
     return per, res
 
 
+PHASES = {  # label: (module, class, method)
+    "residual callback (all)": ("ancf_ufl.solvers.dynamic", "GeneralizedAlpha", "_F"),
+    "of which: residual assembly (C^T f)": ("ancf_ufl.model", "BeamModel", "assemble_residual"),
+    "Jacobian callback (all)": ("ancf_ufl.solvers.dynamic", "GeneralizedAlpha", "_J"),
+    "substructuring LU set-up": ("ancf_ufl.solvers.substructure", "SubstructureLU", "setUp"),
+    "substructuring LU solve": ("ancf_ufl.solvers.substructure", "SubstructureLU", "apply"),
+}
+
+
+def phases(n, steps):
+    """ms per step in each phase (this rank) with the default solver; JSON on rank 0."""
+    import importlib
+
+    from mpi4py import MPI
+
+    from ancf_ufl.structures import ScissorArray, deploy
+
+    acc = {k: 0.0 for k in PHASES}
+    for label, (mod, cls, meth) in PHASES.items():
+        c = getattr(importlib.import_module(mod), cls)
+        f = getattr(c, meth)
+
+        def timed(*a, _f=f, _l=label, **k):
+            t0 = time.perf_counter()
+            try:
+                return _f(*a, **k)
+            finally:
+                acc[_l] += time.perf_counter() - t0
+        setattr(c, meth, timed)
+    arr = ScissorArray(n=n, elements_per_bar=2)
+    arr.drive_force(-0.1)
+    res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
+    per = {k: 1e3 * v / res["steps"] for k, v in acc.items()}
+    per["time loop"] = 1e3 * res["wall_time_solve"] / res["steps"]
+    per = {k: max(MPI.COMM_WORLD.allgather(v)) for k, v in per.items()}  # the slower rank
+    if MPI.COMM_WORLD.rank == 0:
+        print("PHASES " + json.dumps(per))
+
+
+def phases_by_ranks(n, steps):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
+    out = {}
+    for ranks in (1, 2):
+        best = None
+        for _ in range(3):  # the fastest of 3 (shared machine)
+            p = subprocess.run(["mpirun", "-n", str(ranks), sys.executable, __file__, "--phases",
+                                str(n), "--steps", str(steps)], env=env, capture_output=True,
+                               text=True, check=True)
+            line = next(ln for ln in p.stdout.splitlines() if ln.startswith("PHASES "))
+            per = json.loads(line[7:])
+            if best is None or per["time loop"] < best["time loop"]:
+                best = per
+        out[ranks] = best
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--phases", type=int, default=0, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.phases:
+        return phases(args.phases, args.steps)
     out = {}
     for n in (3, 100):
         per, res = profile(n, args.steps)
@@ -62,6 +130,11 @@ def main(argv=None):
         table(f"{n}-SLE array, 2 elements per bar: ms per step under cProfile "
               f"({res['newton_iterations'] / res['steps']:.2f} Newton iterations per step)",
               ["part", "ms/step"], [[k, v] for k, v in per.items()], ["42s", "12.3f"])
+    ph = phases_by_ranks(100, args.steps)
+    table(f"100-SLE array, defaults, ms per step on 1 and 2 ranks (slower rank, fastest of 3 runs)",
+          ["part", "1 rank", "2 ranks"], [[k, ph[1].get(k, 0.0), ph[2].get(k, 0.0)] for k in ph[2]],
+          ["42s", "12.3f", "12.3f"])
+    out["mpi_phases"] = ph
     save("profile", out)
 
 

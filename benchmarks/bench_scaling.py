@@ -2,12 +2,15 @@
 
 For n in (3, 10, 30, 100, 300): set-up time, time per step of the time loop, Newton
 iterations per step, peak memory (this process); a short force-driven deployment of
---steps steps with dt = 1e-3. Then the 100-SLE case under mpirun -n 1 and -n 2 (through
-the ancf-ufl command), with the speed-up and the largest position difference. Also the
-time before the first step of `ancf-ufl run` on the 3-SLE scene with a warm FFCx cache.
+--steps steps with dt = 1e-3. Then the 100- and 300-SLE cases under mpirun -n 1 and -n 2
+(through the ancf-ufl command; 2 ranks with the default substructuring LU and with MUMPS),
+each --reps times, with the speed-up of the fastest runs and the largest position
+difference. Also the time before the first step of `ancf-ufl run` on the 3-SLE scene
+with a warm FFCx cache (median of the runs) and with an empty one.
 Writes benchmarks/results/scaling.json.
 
 Run:  scripts/inenv python3 benchmarks/bench_scaling.py [--steps 200] [--sizes 3,10,30,100,300]
+      [--mpi-sizes 100,300] [--reps 5]
 """
 
 import argparse
@@ -84,7 +87,8 @@ def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--sizes", default="3,10,30,100,300")
-    p.add_argument("--mpi-n", type=int, default=100)
+    p.add_argument("--mpi-sizes", default="100,300")
+    p.add_argument("--reps", type=int, default=5)
     args = p.parse_args(argv)
     rows = [one_size(int(n), args.steps) for n in args.sizes.split(",")]
     table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3",
@@ -98,35 +102,56 @@ def main(argv=None):
     slope = float(np.polyfit(np.log(ns[ns >= 10]), np.log(ms[ns >= 10]), 1)[0]) if (ns >= 10).sum() > 1 else float("nan")
     print(f"growth exponent of the time per step (n >= 10): {slope:.2f} (1 = linear)\n")
     out = {"sizes": rows, "growth_exponent": slope}
-    # MPI
+    # MPI: 1 and 2 ranks with the default solver (the substructuring LU on 2 ranks) and
+    # 2 ranks with MUMPS (the former default); each run --reps times, alternating, since
+    # the time of a run varies by up to 2x on these shared machines: the minimum counts.
     tmp = Path(tempfile.mkdtemp())
-    sc = scene(args.mpi_n, args.steps * 1e-3)
-    mpi = {}
-    for r in (1, 2):  # the default: modified Newton
-        s, wall = ancf_run(r, sc, tmp / f"n{r}", ("-ancf_dyn_snes_atol", "1e-12"))
-        mpi[r] = {"wall_time_solve": s["wall_time_solve"], "wall_process": wall,
-                  "ms_per_step": 1e3 * s["wall_time_solve"] / s["steps"], "final": s["final"]}
-    keys = [k for k in mpi[1]["final"] if k.endswith(("_x", "_y"))]
-    diff = max(abs(mpi[1]["final"][k] - mpi[2]["final"][k]) for k in keys)
-    speed = mpi[1]["wall_time_solve"] / mpi[2]["wall_time_solve"]
-    table(f"{args.mpi_n}-SLE array under MPI ({args.steps} steps)",
-          ["ranks", "ms/step", "loop s", "process s"],
-          [[r, mpi[r]["ms_per_step"], mpi[r]["wall_time_solve"], mpi[r]["wall_process"]]
-           for r in (1, 2)], ["12d", "12.3f", "12.2f", "12.2f"])
-    print(f"speed-up on 2 ranks {speed:.2f}; largest position difference {diff:.2e} m\n")
-    out["mpi"] = {"n": args.mpi_n, "runs": mpi, "speedup": speed, "max_position_diff": diff}
-    # warm start: the 3-SLE scene for one step, twice (the first may compile)
+    mumps = ("-ancf_dyn_pc_type", "lu", "-ancf_dyn_pc_factor_mat_solver_type", "mumps")
+    configs = {"1": (1, ()), "2": (2, ()), "2 (MUMPS)": (2, mumps)}
+    out["mpi_sizes"] = []
+    for n in [int(v) for v in args.mpi_sizes.split(",")]:
+        sc = scene(n, args.steps * 1e-3)
+        times = {k: [] for k in configs}
+        finals, walls = {}, {k: [] for k in configs}
+        for rep in range(args.reps):
+            for key, (ranks, extra) in configs.items():
+                s, wall = ancf_run(ranks, sc, tmp / f"n{n}-{rep}-{ranks}{len(extra)}",
+                                   ("-ancf_dyn_snes_atol", "1e-12", *extra))
+                times[key].append(1e3 * s["wall_time_solve"] / s["steps"])
+                walls[key].append(wall)
+                finals[key] = s["final"]
+        keys = [k for k in finals["1"] if k.endswith(("_x", "_y"))]
+        diff = max(abs(finals["1"][k] - finals["2"][k]) for k in keys)
+        res = {"n": n, "reps": args.reps, "max_position_diff": diff, "runs": {
+            k: {"ms_per_step_min": min(v), "ms_per_step_median": float(np.median(v)),
+                "ms_per_step_all": v, "wall_process_min": min(walls[k])}
+            for k, v in times.items()}}
+        res["speedup"] = res["runs"]["1"]["ms_per_step_min"] / res["runs"]["2"]["ms_per_step_min"]
+        res["speedup_mumps"] = (res["runs"]["1"]["ms_per_step_min"]
+                                / res["runs"]["2 (MUMPS)"]["ms_per_step_min"])
+        table(f"{n}-SLE array under MPI ({args.steps} steps, {args.reps} runs each)",
+              ["ranks", "ms/step min", "ms/step med", "process s"],
+              [[k, r["ms_per_step_min"], r["ms_per_step_median"], r["wall_process_min"]]
+               for k, r in res["runs"].items()], ["12s", "12.3f", "12.3f", "12.2f"])
+        print(f"speed-up on 2 ranks {res['speedup']:.2f} (MUMPS: {res['speedup_mumps']:.2f}); "
+              f"largest position difference {diff:.2e} m\n")
+        out["mpi_sizes"].append(res)
+    out["mpi"] = out["mpi_sizes"][0]
+    # warm start: the 3-SLE scene for one step; the first run fills an empty cache (cold)
     one = scene(3, 1e-3)
     cold_cache = tmp / "cold-cache"
-    runs = [ancf_run(1, one, tmp / f"w{i}", cache=cold_cache) for i in range(2)]
+    runs = [ancf_run(1, one, tmp / f"w{i}", cache=cold_cache) for i in range(1 + args.reps + 2)]
     first = [s["time_to_first_step"] for s, _ in runs]
-    print(f"ancf-ufl run of the 3-SLE scene: {first[1]:.2f} s from loading ancf_ufl to the "
-          f"first step with a warm FFCx cache, {first[0]:.2f} s with a cold (empty) one: "
-          f"{first[0] - first[1]:.2f} s of form compilation; the whole process for one step "
-          f"took {runs[1][1]:.2f} s warm\n")
-    out["time_to_first_step_warm"] = first[1]
+    warm = first[1:]
+    print(f"ancf-ufl run of the 3-SLE scene: {np.median(warm):.2f} s (median of {len(warm)}; "
+          f"min {min(warm):.2f} s) from loading ancf_ufl to the first step with a warm FFCx "
+          f"cache, {first[0]:.2f} s with a cold (empty) one: {first[0] - np.median(warm):.2f} s "
+          f"of form compilation; the whole process for one step took "
+          f"{np.median([w for _, w in runs[1:]]):.2f} s warm\n")
+    out["time_to_first_step_warm"] = float(np.median(warm))
+    out["time_to_first_step_warm_all"] = warm
     out["time_to_first_step_cold"] = first[0]
-    out["process_wall_one_step"] = runs[1][1]
+    out["process_wall_one_step"] = float(np.median([w for _, w in runs[1:]]))
     save("scaling", out)
 
 

@@ -44,24 +44,40 @@ def main():
                  f"{r['ms_per_step_lag']:.3f} | {r['peak_mb']:.0f} |")
     L += ["", f"Growth exponent of the time per step for n >= 10: {sc['growth_exponent']:.2f} "
           "(1 is linear).", "",
-          f"## MPI: the {sc['mpi']['n']}-SLE array", "",
-          "| ranks | ms/step | loop (s) | process (s) |", "|---|---|---|---|"]
-    for r, m in sorted(sc["mpi"]["runs"].items()):
-        L.append(f"| {r} | {m['ms_per_step']:.3f} | {m['wall_time_solve']:.2f} | "
-                 f"{m['wall_process']:.2f} |")
-    L += ["", f"Speed-up on 2 ranks: {sc['mpi']['speedup']:.2f}; largest difference of the "
-          f"final positions: {sc['mpi']['max_position_diff']:.1e} m.", "",
-          "## Start-up", "",
-          f"`ancf-ufl run` of the 3-SLE scene: {sc['time_to_first_step_warm']:.2f} s from "
-          "loading ancf_ufl to the first step with a warm FFCx cache, "
+          "## MPI: 1 and 2 ranks", "",
+          "`mpirun -n 1` and `-n 2` of `ancf-ufl run` (2 elements per bar, the defaults: on 2",
+          "ranks the substructuring LU of `ancf_ufl/solvers/substructure.py`; MUMPS, the former",
+          f"default, for comparison). Each run {sc['mpi']['reps']} times, alternating: the time of "
+          "a run varies by up to 2x on this shared machine, so the fastest run counts.", "",
+          "| n SLEs | ranks | ms/step (fastest) | ms/step (median) | process (s) |",
+          "|---|---|---|---|---|"]
+    for m in sc["mpi_sizes"]:
+        for r, v in m["runs"].items():
+            L.append(f"| {m['n']} | {r} | {v['ms_per_step_min']:.3f} | "
+                     f"{v['ms_per_step_median']:.3f} | {v['wall_process_min']:.2f} |")
+    L.append("")
+    for m in sc["mpi_sizes"]:
+        L.append(f"- {m['n']} SLEs: speed-up on 2 ranks {m['speedup']:.2f} (with MUMPS "
+                 f"{m['speedup_mumps']:.2f}); largest difference of the final positions from "
+                 f"serial {m['max_position_diff']:.1e} m.")
+    L += ["", "## Start-up", "",
+          f"`ancf-ufl run` of the 3-SLE scene: {sc['time_to_first_step_warm']:.2f} s (median of "
+          f"{len(sc['time_to_first_step_warm_all'])} runs, fastest "
+          f"{min(sc['time_to_first_step_warm_all']):.2f} s) from loading ancf_ufl to the first "
+          "step with a warm FFCx cache, "
           f"{sc.get('time_to_first_step_cold', float('nan')):.2f} s with an empty one (the "
-          "difference is the JIT compilation of the forms). Most of the warm time is MPI_Init "
-          "(0.6 s with `OMPI_MCA_btl=self,sm`, which scripts/inenv sets; 1.65 s with the "
-          f"default transports). The whole one-step process took {sc['process_wall_one_step']:.2f} s.",
-          ""]
+          "difference is the JIT compilation of the forms). The whole one-step process took "
+          f"{sc['process_wall_one_step']:.2f} s. What was cut: UCX's memory hooks, which cost "
+          "0.4 s whenever libmpi loads (`UCX_MEM_EVENTS=no`, set by ancf_ufl and scripts/inenv); "
+          "the TCP transport's start (1 s; scripts/inenv sets `OMPI_MCA_btl=self,sm`, "
+          "`OMPI_MCA_pml=ob1`); and the compilation of dolfinx's Python sources at every start "
+          "(0.15 s; scripts/inenv clears the host's `PYTHONDONTWRITEBYTECODE`). Left: importing "
+          "petsc4py with MPI (0.25 s, of which 0.1 s is libpsm2's start), dolfinx, ufl and numpy "
+          "(0.3 s), gmsh (0.15 s), the model (0.1 s).", ""]
     prof_path = HERE / "results" / "profile.json"
     if prof_path.exists():
         prof = json.loads(prof_path.read_text())
+        ph = prof.pop("mpi_phases", None)
         L += ["## Where a step goes (`benchmarks/bench_profile.py`, cProfile, full Newton)", "",
               "| part | " + " | ".join(f"{n} SLEs (ms/step)" for n in prof) + " |",
               "|---|" + "---|" * len(prof)]
@@ -69,6 +85,12 @@ def main():
             L.append(f"| {part} | " + " | ".join(f"{prof[n].get(part, 0):.3f}" for n in prof) + " |")
         L += ["", "At 100 SLEs the condensed Jacobian assembly (dolfinx_mpc) and the LU take the "
               "time in equal parts; modified Newton skips most of both.", ""]
+        if ph:
+            L += ["### 100 SLEs on 1 and 2 ranks, the defaults (slower rank, fastest of 3 runs)", "",
+                  "| part | 1 rank (ms/step) | 2 ranks (ms/step) |", "|---|---|---|"]
+            for part in ph["2"]:
+                L.append(f"| {part} | {ph['1'].get(part, 0):.3f} | {ph['2'].get(part, 0):.3f} |")
+            L.append("")
     # the targets of issue 7, checked against the numbers above
     def run_of(**kw):
         for d in dep["runs"]:
