@@ -125,6 +125,19 @@ def main():
                  abs(sc["growth_exponent"] - 1) < 0.2))
     rows.append(("warm start < 1 s before the first step", f"{sc['time_to_first_step_warm']:.2f} s",
                  sc["time_to_first_step_warm"] < 1.0))
+    L += ["## What each change gained (the numbers above)", ""]
+    if big:
+        L.append("- Modified Newton (the Jacobian and its LU kept for up to 20 iterations, "
+                 "rebuilt on failure): 100 SLEs from "
+                 f"{big['ms_per_step']:.2f} to {big['ms_per_step_lag']:.2f} ms per step.")
+    L.append("- Cutting the array across its length (`ancf_ufl/partition.py`; SCOTCH had "
+             "scattered the bars: 304 constraint ghosts per rank at 100 SLEs, now 8) and the "
+             "substructuring LU instead of MUMPS (both on the new partition) on 2 ranks: " +
+             "; ".join(f"{m['n']} SLEs {m['runs']['2']['ms_per_step_min']:.2f} instead of "
+                       f"{m['runs']['2 (MUMPS)']['ms_per_step_min']:.2f} ms per step (speed-up "
+                       f"{m['speedup_mumps']:.2f} -> {m['speedup']:.2f})"
+                       for m in sc["mpi_sizes"]) + ".")
+    L += ["- Start-up: see above (UCX hooks, TCP transport, .pyc files).", ""]
     L += ["## Targets (issue 7)", "", "| target | measured | met |", "|---|---|---|"]
     L += [f"| {a} | {b} | {'yes' if c else '**no**'} |" for a, b, c in rows]
     L.append("")

@@ -171,6 +171,8 @@ class SubstructureLU:
                 Kblk = self.kbuf[self.kdispls[p]:self.kdispls[p] + cp * cp].reshape(cp, cp)
                 C[np.ix_(self.partner[gcols], gcols)] += Kblk
         self.Cmine = np.linalg.inv(C)[self.mycols, :]
+        self.vt_index = self.order[self.partner]
+        self.dx = np.zeros(nloc)
 
     def apply(self, pc, b, x):
         self.b.setArray(b.getArray(readonly=True))
@@ -182,10 +184,10 @@ class SubstructureLU:
             return
         np.dot(self.U.T, xa, out=self.t)  # U_p^T y
         self.comm.Allgatherv(self.t, [self.tbuf, self.counts, self.displs, MPI.DOUBLE])
-        t = self.tbuf[self.order]  # in global column order
-        s = t[self.partner]  # V^T y
-        np.dot(self.Cmine, s, out=self.w)
-        xa -= self.W @ self.w
+        # V^T y: gathered (rank order) -> global column order -> partner columns
+        np.dot(self.Cmine, self.tbuf[self.vt_index], out=self.w)
+        np.dot(self.W, self.w, out=self.dx)
+        xa -= self.dx
 
     def view(self, pc, viewer):
         viewer.printfASCII(f"  substructuring LU (Woodbury), {self.k} coupling columns\n")
