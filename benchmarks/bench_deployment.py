@@ -1,5 +1,8 @@
 """Speed against accuracy for the 3-SLE deployment (paper §7.1) and the pendulum (§6.2).
 
+Pendulum knobs: elements (1-8), dt, rho_inf, element type, modified Newton (the Table 1
+bar has nu = 0, so the Poisson treatment does not change it).
+
 Error: the largest distance of a4 (pendulum: the tip) from a converged reference over
 the output times (every 0.1 s, up to t_end); cost: wall time of the time loop (SNES
 solves) and of the whole run. Knobs: elements per bar, dt, rho_inf, element type,
@@ -54,6 +57,78 @@ def scissor_run(nel=1, dt=1e-3, rho_inf=0.9, element="nonlocking", poisson="zero
     return h, res["wall_time_solve"], time.perf_counter() - t0, res["steps"], res["newton_iterations"]
 
 
+def pendulum_run(nel=4, dt=1e-3, rho_inf=0.9, element="nonlocking", lag=False, t_end=2.0,
+                 times=None):
+    """The flexible pendulum of §6.2 (Table 1 bar, pinned, released horizontally under
+    gravity); tip positions at ``times``."""
+    from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
+    from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
+
+    set_lag(lag)
+    t0 = time.perf_counter()
+    model = BeamModel([Bar((0.0, 0.0), (1.0, 0.0), nel)], element, TABLE1,
+                      RectangularSection(b=0.02, h=0.02), gravity=(0.0, -9.81))
+    model.pin(0, 0.0)
+    ga = GeneralizedAlpha(BeamProblem(model), dt=dt, rho_inf=rho_inf)
+    ga.set_initial_state(model.q0.x.petsc_vec)
+    tip = []
+
+    def observe(t, q, v, a):
+        model.set_state(q)
+        tip.append(model.value(0, 1.0))
+
+    ga.run(t_end, observe, output_times=list(times))
+    set_lag(True)
+    return (np.array(tip), ga.wall_time_solve, time.perf_counter() - t0, ga.steps,
+            ga.newton_iterations)
+
+
+def front_of(data):
+    """Indices on the error-cost front (by total wall time), fastest first."""
+    front, best = [], math.inf
+    for i in sorted(range(len(data)), key=lambda i: data[i]["wall_time_total"]):
+        if data[i]["error"] < best:
+            best = data[i]["error"]
+            front.append(i)
+    return front
+
+
+def pendulum_sweep(reps):
+    t_end = 2.0
+    times = np.round(np.arange(0.0, t_end + 1e-9, 0.05), 10)
+    print(f"Pendulum reference: 16 non-locking elements, dt = 2.5e-4, rho_inf = 1, to {t_end} s")
+    ref, *_ = pendulum_run(nel=16, dt=2.5e-4, rho_inf=1.0, t_end=t_end, times=times)
+    settings = [dict(nel=1), dict(nel=2), dict(nel=4), dict(nel=8),
+                dict(nel=16), dict(nel=4, dt=2e-3), dict(nel=4, dt=5e-4), dict(nel=4, dt=5e-3),
+                dict(nel=8, dt=5e-3),
+                dict(nel=4, rho_inf=0.5), dict(nel=4, rho_inf=1.0),
+                dict(nel=4, element="classical"), dict(nel=8, element="classical"),
+                dict(nel=4, lag=True), dict(nel=8, lag=True)]
+    rows, data = [], []
+    for st in settings:
+        runs = [pendulum_run(t_end=t_end, times=times, **st) for _ in range(max(1, reps))]
+        tip, _, _, steps, newton = runs[0]
+        err = float(np.linalg.norm(tip - ref, axis=1).max())
+        kw = {"nel": 4, "dt": 1e-3, "rho_inf": 0.9, "element": "nonlocking", "lag": False, **st}
+        solve, total = min(r[1] for r in runs), min(r[2] for r in runs)
+        rows.append([kw["nel"], kw["dt"], kw["rho_inf"], kw["element"],
+                     "yes" if kw["lag"] else "no", err, solve, total, newton / steps])
+        data.append({**kw, "error": err, "wall_time_solve": solve, "wall_time_total": total,
+                     "steps": steps, "newton_per_step": newton / steps})
+    table(f"Pendulum to t = {t_end} s: error of the tip vs the reference (m), wall times (s)",
+          ["elements", "dt", "rho_inf", "element", "lag J", "error", "loop s", "total s",
+           "Newton/step"],
+          rows, ["12", "12g", "12g", "12s", "12s", "12.2e", "12.2f", "12.2f", "12.2f"])
+    front = front_of(data)
+    print("pendulum settings on the error-cost front (fastest first):")
+    for i in front:
+        d = data[i]
+        print(f"  {d['element']:10s} {d['nel']} elements, dt {d['dt']}, rho_inf {d['rho_inf']}, "
+              f"lag {d['lag']}: error {d['error']:.2e} m, {d['wall_time_total']:.2f} s")
+    print()
+    return {"t_end": t_end, "runs": data, "front": front}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--t-end", type=float, default=11.0)
@@ -102,12 +177,7 @@ def main(argv=None):
           ["el/bar", "dt", "rho_inf", "element", "poisson", "lag J", "error", "loop s", "total s",
            "Newton/step"],
           rows, ["12", "12g", "12g", "12s", "12s", "12s", "12.2e", "12.2f", "12.2f", "12.2f"])
-    pts = sorted(range(len(data)), key=lambda i: data[i]["wall_time_total"])
-    front, best = [], math.inf
-    for i in pts:
-        if data[i]["error"] < best:
-            best = data[i]["error"]
-            front.append(i)
+    front = front_of(data)
     print("on the error-cost front (fastest first):")
     for i in front:
         d = data[i]
@@ -136,7 +206,8 @@ def main(argv=None):
         print(f"figure: {OUT / 'front.png'}")
     except ImportError:
         pass
-    save("deployment", {"t_end": t_end, "runs": data, "front": front})
+    pend = pendulum_sweep(args.reps) if not args.quick else None
+    save("deployment", {"t_end": t_end, "runs": data, "front": front, "pendulum": pend})
 
 
 if __name__ == "__main__":

@@ -10,6 +10,28 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
+def plot_front(sweep, path, title, ylabel):
+    """Error against total wall time of a sweep (JSON of bench_deployment), front marked."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for i, d in enumerate(sweep["runs"]):
+        ax.loglog(d["wall_time_total"], max(d["error"], 1e-12), "o" if i in sweep["front"] else "x")
+        ax.annotate(f"{d['element'][:4]} {d['nel']} {d['dt']:g}{' lag' if d.get('lag') else ''}"
+                    f"{'' if d['rho_inf'] == 0.9 else ' rho ' + format(d['rho_inf'], 'g')}",
+                    (d["wall_time_total"], d["error"]), fontsize=7)
+    ax.set(xlabel="wall time (s)", ylabel=ylabel, title=title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"figure: {path}")
+
+
 def main():
     dep = json.loads((HERE / "results" / "deployment.json").read_text())
     sc = json.loads((HERE / "results" / "scaling.json").read_text())
@@ -34,7 +56,26 @@ def main():
                  f"{d.get('newton_per_step', 0):.2f} |")
     L += ["", "Settings marked **front** are on the error-cost front (no other setting is both",
           "faster and more accurate); `benchmarks/results/front.png` plots it.", "",
-          "## Growth with the array size (2 elements per bar, dt = 1e-3)", "",
+          ]
+    pend = dep.get("pendulum")
+    if pend:
+        L += [f"## Flexible pendulum to t = {pend['t_end']} s (paper §6.2, Table 1 bar)", "",
+              "Error: the largest distance of the tip from the reference run (16 non-locking "
+              "elements, dt = 2.5e-4, rho_inf = 1) over the output times (every 0.05 s). The "
+              "bar has nu = 0, so the Poisson treatment does not change it.", "",
+              "| element | elements | dt | rho_inf | modified Newton | error (m) | loop (s) | "
+              "total (s) | Newton/step |", "|---|---|---|---|---|---|---|---|---|"]
+        for i, d in enumerate(pend["runs"]):
+            mark = " **front**" if i in pend["front"] else ""
+            L.append(f"| {d['element']}{mark} | {d['nel']} | {d['dt']} | {d['rho_inf']} | "
+                     f"{'yes' if d['lag'] else 'no'} | {d['error']:.2e} | "
+                     f"{d['wall_time_solve']:.2f} | {d['wall_time_total']:.2f} | "
+                     f"{d['newton_per_step']:.2f} |")
+        L += ["", "Settings marked **front** are on the error-cost front; "
+              "`benchmarks/results/front_pendulum.png` plots it.", ""]
+        plot_front(pend, HERE / "results" / "front_pendulum.png",
+                   "Flexible pendulum: error vs cost (o: on the front)", "max error of the tip (m)")
+    L += ["## Growth with the array size (2 elements per bar, dt = 1e-3)", "",
           "| n SLEs | DOFs | set-up (s) | ms/step (solve) | ms/step (all) | Newton/step | "
           "ms/step, modified Newton | peak MB |",
           "|---|---|---|---|---|---|---|---|"]
