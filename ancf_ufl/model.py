@@ -233,6 +233,25 @@ class BeamModel:
         self._dof_cache[key] = out
         return out
 
+    def _dofs_everywhere(self, bar, fraction, kind):
+        """dofs(), raising its ModelError on every rank alike: only the ranks that hold the
+        node can tell, and a rank that raised while the others went on to the collective
+        of value() left them waiting (a pendulum scene hung under mpirun -n 2)."""
+        key = ("checked", bar, fraction, kind)
+        msg = self._dof_cache.get(key, "")
+        if msg == "":
+            try:
+                self.dofs(bar, fraction, kind)
+                msg = None
+            except ModelError as err:
+                msg = str(err)
+            if self.comm.size > 1:
+                msg = next((m for m in self.comm.allgather(msg) if m is not None), None)
+            self._dof_cache[key] = msg
+        if msg is not None:
+            raise ModelError(msg)
+        return self.dofs(bar, fraction, kind)
+
     def _owned(self, dofs):
         n = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
         return dofs[dofs < n]
@@ -241,7 +260,7 @@ class BeamModel:
         """The (x, y) value of a nodal coordinate of f (a Function or a PETSc Vec of the
         unknowns; default q), on every rank."""
         f = self.q if f is None else f
-        d = self._owned(self.dofs(bar, fraction, kind))
+        d = self._owned(self._dofs_everywhere(bar, fraction, kind))
         out = np.zeros(2)
         if len(d) == 2:
             out[:] = f.array_r[d] if isinstance(f, PETSc.Vec) else f.x.array[d]
@@ -628,6 +647,10 @@ class BeamModel:
                 with x.localForm() as xl:
                     self._affine.apply(xl.array)
                 x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        # x changed through its local form, and on the ranks with supports only: PETSc did
+        # not see it, and a norm cached before stayed valid on the other ranks, so that
+        # only some ranks joined the next norm's reduction (the pendulum hung on 2 ranks)
+        x.stateIncrease()
 
     def update_drives(self, t: float):
         """Dirichlet values of prescribed motions at time t."""
@@ -656,6 +679,7 @@ class BeamModel:
         with x.localForm() as xl:
             xl.array[:self.n_owned] = self.q.x.array[:self.n_owned]
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        x.stateIncrease()  # written through the local form: no cached norm may survive
 
     def assemble_residual(self, x: PETSc.Vec, b: PETSc.Vec):
         """b = C^T (f_int(x) - lambda f_ext) at the current load factor; Dirichlet rows zero."""

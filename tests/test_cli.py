@@ -309,3 +309,28 @@ def test_log_view_prints_petsc_events(tmp_path):
     p = ancf("run", SCENES / "table2_cantilever.toml", "-o", tmp_path / "lv", "-q", "-log_view")
     assert p.returncode == 0, p.stderr
     assert "SNESSolve" in p.stdout and "PETSC ERROR" not in p.stderr
+
+
+def test_mpirun_two_ranks_pendulum_equals_serial(tmp_path):
+    """The pendulum scene under mpirun -n 2: its pin is on one rank only. Supports were set
+    through the local form on that rank alone, so a norm PETSc had cached stayed valid on
+    the other rank, only one rank joined the next norm's reduction, and the run hung."""
+    import subprocess
+    import sys
+
+    from .conftest import script_env
+
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.2")
+    outs = {}
+    for n in (1, 2):
+        outs[n] = tmp_path / f"n{n}"
+        p = subprocess.run(["mpirun", "-n", str(n), sys.executable, "-m", "ancf_ufl", "run",
+                            str(sc), "-o", str(outs[n]), "-q", "-ancf_dyn_snes_atol", "1e-13",
+                            "-ancf_dyn_snes_rtol", "1e-14"],
+                           cwd=ROOT, env=script_env(), capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+    a, b = (np.load(outs[n] / "series.npz")["data"] for n in (1, 2))
+    cols = list(np.load(outs[1] / "series.npz")["columns"])
+    pos = [cols.index(c) for c in cols if c.endswith(("_x", "_y"))]
+    assert a.shape == b.shape and len(a) == 21
+    assert np.abs(a[:, pos] - b[:, pos]).max() < 1e-10

@@ -181,6 +181,7 @@ class SubstructureLU:
         self.F.solve(self.b, self.y)  # the factors' triangular solves (no KSP around them)
         self.y.resetArray()
         if self.k == 0:
+            x.stateIncrease()  # written through a NumPy view
             return
         np.dot(self.U.T, xa, out=self.t)  # U_p^T y
         self.comm.Allgatherv(self.t, [self.tbuf, self.counts, self.displs, MPI.DOUBLE])
@@ -188,6 +189,7 @@ class SubstructureLU:
         np.dot(self.Cmine, self.tbuf[self.vt_index], out=self.w)
         np.dot(self.W, self.w, out=self.dx)
         xa -= self.dx
+        x.stateIncrease()  # written through a NumPy view
 
     def view(self, pc, viewer):
         viewer.printfASCII(f"  substructuring LU (Woodbury), {self.k} coupling columns\n")
