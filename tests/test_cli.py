@@ -166,25 +166,33 @@ def test_checkpoint_restart_reproduces_the_run(tmp_path, newton, tol):
         assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
-def test_mpirun_two_ranks_equals_serial(tmp_path):
-    if shutil.which("mpirun") is None:
-        pytest.fail("mpirun is part of the stack (openmpi-bin): not found")
+def run_serial_and_two_ranks(tmp_path, sc, timeout=600):
+    """The scene sc on 1 and 2 ranks (Newton to round-off): (serial rows, 2-rank rows,
+    column names, output directories)."""
     import subprocess
     import sys
 
     from .conftest import script_env
 
-    sc = scene_copy(tmp_path, "fig16_scissor_array.toml", t_end="0.5", elements_per_bar="2")
+    if shutil.which("mpirun") is None:
+        pytest.fail("mpirun is part of the stack (openmpi-bin): not found")
     outs = {}
     for n in (1, 2):
         outs[n] = tmp_path / f"n{n}"
         p = subprocess.run(["mpirun", "-n", str(n), sys.executable, "-m", "ancf_ufl", "run",
                             str(sc), "-o", str(outs[n]), "-q", "-ancf_dyn_snes_atol", "1e-13",
                             "-ancf_dyn_snes_rtol", "1e-14"],
-                           cwd=ROOT, env=script_env(), capture_output=True, text=True, timeout=600)
+                           cwd=ROOT, env=script_env(), capture_output=True, text=True,
+                           timeout=timeout)
         assert p.returncode == 0, p.stderr
     a, b = (np.load(outs[n] / "series.npz")["data"] for n in (1, 2))
     cols = list(np.load(outs[1] / "series.npz")["columns"])
+    return a, b, cols, outs
+
+
+def test_mpirun_two_ranks_equals_serial(tmp_path):
+    sc = scene_copy(tmp_path, "fig16_scissor_array.toml", t_end="0.5", elements_per_bar="2")
+    a, b, cols, outs = run_serial_and_two_ranks(tmp_path, sc)
     pos = [cols.index(c) for c in cols if c.endswith(("_x", "_y"))]
     assert a.shape == b.shape
     assert np.abs(a[:, pos] - b[:, pos]).max() < 1e-10
@@ -315,22 +323,8 @@ def test_mpirun_two_ranks_pendulum_equals_serial(tmp_path):
     """The pendulum scene under mpirun -n 2: its pin is on one rank only. Supports were set
     through the local form on that rank alone, so a norm PETSc had cached stayed valid on
     the other rank, only one rank joined the next norm's reduction, and the run hung."""
-    import subprocess
-    import sys
-
-    from .conftest import script_env
-
     sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.2")
-    outs = {}
-    for n in (1, 2):
-        outs[n] = tmp_path / f"n{n}"
-        p = subprocess.run(["mpirun", "-n", str(n), sys.executable, "-m", "ancf_ufl", "run",
-                            str(sc), "-o", str(outs[n]), "-q", "-ancf_dyn_snes_atol", "1e-13",
-                            "-ancf_dyn_snes_rtol", "1e-14"],
-                           cwd=ROOT, env=script_env(), capture_output=True, text=True, timeout=120)
-        assert p.returncode == 0, p.stderr
-    a, b = (np.load(outs[n] / "series.npz")["data"] for n in (1, 2))
-    cols = list(np.load(outs[1] / "series.npz")["columns"])
+    a, b, cols, _ = run_serial_and_two_ranks(tmp_path, sc, timeout=120)
     pos = [cols.index(c) for c in cols if c.endswith(("_x", "_y"))]
     assert a.shape == b.shape and len(a) == 21
     assert np.abs(a[:, pos] - b[:, pos]).max() < 1e-10
