@@ -29,7 +29,8 @@ OUR_OPTIONS = """PETSc options read by ancf_ufl (defaults in brackets):
     -ancf_dyn_adapt_tol TOL    adaptive steps: allowed local error per step (m) [off]
     -ancf_dyn_dt_min, -ancf_dyn_dt_max   bounds of adaptive steps [dt/1e4, 100 dt]
     -ancf_dyn_snes_* -ancf_dyn_ksp_* -ancf_dyn_pc_*
-        [newtonls, basic, rtol 1e-9, atol 1e-7, stol 1e-12, max_it 25, LU]
+        [newtonls, basic, rtol 1e-9, atol 1e-7, stol 1e-12, max_it 25, LU; on more
+        than one rank the substructuring LU (ancf_ufl/solvers/substructure.py)]
     -ancf_dyn_snes_lag_jacobian N   [20 at fixed steps: modified Newton, the Jacobian
         kept across steps, a failed step retried with full Newton; 1: full Newton]
     e.g. -ancf_dyn_snes_monitor
@@ -136,7 +137,7 @@ def cmd_run(args, extra):
             import traceback
 
             print(f"ancf-ufl: error on rank {comm.rank}: {err}", file=sys.stderr)
-            if args.debug if hasattr(args, "debug") else False:
+            if getattr(args, "debug", False):
                 traceback.print_exc()
             sys.stderr.flush()
             comm.Abort(2 if isinstance(err, ValueError) else 1)

@@ -218,39 +218,23 @@ class BeamModel:
         lay = self.element.layout()
         sub, table = {"r": (0, lay.centre_value), "r_x": (0, lay.centre_derivative),
                       "r_y": (1, lay.slope_value)}[kind]
-        if c is None:
-            self._dof_cache[key] = np.zeros(0, dtype=np.int32)
-            return self._dof_cache[key]
-        local = table[ent]
-        if not local:
+        # vertex or mid-cell node, from the fraction alone: every rank raises alike (a rank
+        # without the node that went on to value()'s reduction left the others waiting)
+        k = float(fraction) * self.bars[int(bar)].elements
+        if not table["interior" if abs(k - round(k)) > 1e-9 else "v0"]:
             raise ModelError(
                 f"{kind} is not a nodal coordinate of the {self.element.name} element at "
                 f"s/L={fraction} (paper {self.element.equations})"
             )
+        if c is None:
+            self._dof_cache[key] = np.zeros(0, dtype=np.int32)
+            return self._dof_cache[key]
+        local = table[ent]
         cd = self.V.sub(sub).dofmap.cell_dofs(c)
         d = local[0]
         out = np.array([cd[2 * d], cd[2 * d + 1]], dtype=np.int32)
         self._dof_cache[key] = out
         return out
-
-    def _dofs_everywhere(self, bar, fraction, kind):
-        """dofs(), raising its ModelError on every rank alike: only the ranks that hold the
-        node can tell, and a rank that raised while the others went on to the collective
-        of value() left them waiting (a pendulum scene hung under mpirun -n 2)."""
-        key = ("checked", bar, fraction, kind)
-        msg = self._dof_cache.get(key, "")
-        if msg == "":
-            try:
-                self.dofs(bar, fraction, kind)
-                msg = None
-            except ModelError as err:
-                msg = str(err)
-            if self.comm.size > 1:
-                msg = next((m for m in self.comm.allgather(msg) if m is not None), None)
-            self._dof_cache[key] = msg
-        if msg is not None:
-            raise ModelError(msg)
-        return self.dofs(bar, fraction, kind)
 
     def _owned(self, dofs):
         n = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
@@ -260,7 +244,7 @@ class BeamModel:
         """The (x, y) value of a nodal coordinate of f (a Function or a PETSc Vec of the
         unknowns; default q), on every rank."""
         f = self.q if f is None else f
-        d = self._owned(self._dofs_everywhere(bar, fraction, kind))
+        d = self._owned(self.dofs(bar, fraction, kind))
         out = np.zeros(2)
         if len(d) == 2:
             out[:] = f.array_r[d] if isinstance(f, PETSc.Vec) else f.x.array[d]

@@ -272,9 +272,10 @@ class GeneralizedAlpha:
         if output_times is None:
             if observe is not None:
                 observe(self.t, self.q, self.v, self.a)
-            every = None if observe is None else (
-                lambda ga: observe(ga.t, ga.q, ga.v, ga.a))
-            reason = march(self, t_end, [], lambda *a: None, every)
+            def every(ga):  # after each step; returns None: observe never stops the run
+                observe(ga.t, ga.q, ga.v, ga.a)
+
+            reason = march(self, t_end, [], lambda *a: None, every if observe else None)
         else:
             reason = march(self, t_end, output_times, observe or (lambda *a: None))
         if reason.startswith("diverged"):

@@ -69,7 +69,6 @@ class SubstructureLU:
                 if p < q:
                     m = sizes[q].get(p, 0)
                     pairs.append((p, q) if (n, p) <= (m, q) else (q, p))
-        self.pairs = pairs
         # global columns of U: per pair, |r_h| hub columns (on h), then |r_h| on o
         owners, partner, blocks = [], [], []
         for h, o in pairs:
@@ -97,7 +96,8 @@ class SubstructureLU:
         self.counts = counts
         self.displs = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         self._cols_of_rank = [np.flatnonzero(owners == p) for p in range(comm.size)]
-        self.order = np.argsort(np.concatenate(self._cols_of_rank))  # gathered -> global
+        order = np.argsort(np.concatenate(self._cols_of_rank))  # gathered -> global
+        self.vt_index = order[self.partner]  # gathered -> V^T y (the partner columns)
         self.tbuf = np.zeros(k)
         self.kbuf = np.zeros(sum(int(c) ** 2 for c in counts))
         self.kcounts = counts ** 2
@@ -107,6 +107,7 @@ class SubstructureLU:
             self.col_of[int(c)] = i
         self.t = np.zeros(kp)
         self.w = np.zeros(kp)
+        self.dx = np.zeros(nloc)
 
     def _fill_U(self, P, comm):
         """U_p from the current coupling blocks B (hubs read theirs; all are shared)."""
@@ -171,8 +172,6 @@ class SubstructureLU:
                 Kblk = self.kbuf[self.kdispls[p]:self.kdispls[p] + cp * cp].reshape(cp, cp)
                 C[np.ix_(self.partner[gcols], gcols)] += Kblk
         self.Cmine = np.linalg.inv(C)[self.mycols, :]
-        self.vt_index = self.order[self.partner]
-        self.dx = np.zeros(nloc)
 
     def apply(self, pc, b, x):
         self.b.setArray(b.getArray(readonly=True))
@@ -185,7 +184,6 @@ class SubstructureLU:
             return
         np.dot(self.U.T, xa, out=self.t)  # U_p^T y
         self.comm.Allgatherv(self.t, [self.tbuf, self.counts, self.displs, MPI.DOUBLE])
-        # V^T y: gathered (rank order) -> global column order -> partner columns
         np.dot(self.Cmine, self.tbuf[self.vt_index], out=self.w)
         np.dot(self.W, self.w, out=self.dx)
         xa -= self.dx
