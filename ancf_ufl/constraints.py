@@ -241,10 +241,10 @@ class _AffineRows:
         g, _ = global_dofs(V, loc)
         self._mine = [(int(gi), int(li)) for gi, li in zip(g, loc) if int(gi) in wanted]
 
-    def values(self):
-        """{global fixed DOF: current value} for the DOFs some rank needs."""
+    def values(self, array):
+        """{global fixed DOF: its entry in the local array} for the DOFs some rank needs."""
         m = self.model
-        own = {g: float(m.bc_values.x.array[li]) for g, li in self._mine}
+        own = {g: float(array[li]) for g, li in self._mine}
         if m.comm.size == 1:
             return own
         out = {}
@@ -253,9 +253,11 @@ class _AffineRows:
         return out
 
     def apply(self, array):
-        """Add the fixed masters' share to the slaves in a local array (owned part)."""
+        """Add the fixed DOFs' share to the slaves of a local array (owned part), from the
+        array's own entries at the fixed DOFs: for positions the supports' and drives'
+        values, for rates (velocities, accelerations) theirs."""
         if not self.active:
             return
-        vals = self.values()
+        vals = self.values(array)
         for s, fp in self.rows:
             array[s] += sum(c * vals[g] for g, c in fp)

@@ -602,24 +602,31 @@ class BeamModel:
         A.zeroEntries()
         return A
 
-    def assemble_matrix(self, form, A=None, diag=1.0) -> PETSc.Mat:
-        """Condensed (C^T a C) matrix with ``diag`` on Dirichlet and slave rows."""
+    def assemble_matrix(self, form, A=None, diag=1.0, bcs=None) -> PETSc.Mat:
+        """Condensed (C^T a C) matrix with ``diag`` on Dirichlet and slave rows.
+
+        ``bcs`` (default: the model's supports and drives) are the Dirichlet DOFs whose
+        rows and columns are zeroed; ``bcs=[]`` keeps them (slave rows still ``diag``).
+        """
         self.compile()
+        bcs = self.bcs if bcs is None else bcs
         if self.mpc is None:
             if A is None:
-                A = fem_petsc.assemble_matrix(form, self.bcs, diag=diag)
+                A = fem_petsc.assemble_matrix(form, bcs, diag=diag)
             else:
-                fem_petsc.assemble_matrix(A, form, self.bcs, diag=diag)
+                fem_petsc.assemble_matrix(A, form, bcs, diag=diag)
         else:
             import dolfinx_mpc
 
-            A = dolfinx_mpc.assemble_matrix(form, self.mpc, bcs=self.bcs, diagval=diag, A=A)
+            A = dolfinx_mpc.assemble_matrix(form, self.mpc, bcs=bcs, diagval=diag, A=A)
         A.assemble()
         return A
 
     def enforce(self, x: PETSc.Vec, t: float | None = None, values=True):
-        """Make x satisfy the constraints: slaves from masters and, with ``values``,
-        Dirichlet DOFs at their values (drives evaluated at t if given)."""
+        """Make x satisfy the constraints: with ``values``, Dirichlet DOFs at their values
+        (drives evaluated at t if given); then slaves from masters and from x's own
+        Dirichlet entries (affine rows), so that rates (``values=False``: velocities,
+        accelerations) get the drives' share too."""
         if t is not None:
             self.update_drives(t)
         if values and self.bcs:
@@ -627,7 +634,7 @@ class BeamModel:
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         if self.mpc is not None:  # masters (possibly ghosts) are current: slaves from them
             self.mpc.backsubstitution(x)
-            if values and self._affine.active:
+            if self._affine.active:  # + the fixed DOFs' share, from x's own entries
                 with x.localForm() as xl:
                     self._affine.apply(xl.array)
                 x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
@@ -640,6 +647,24 @@ class BeamModel:
         """Dirichlet values of prescribed motions at time t."""
         for d, g in self._drives:
             self.bc_values.x.array[d] = float(g(t))
+
+    @property
+    def has_drives(self) -> bool:
+        """Whether any rank has a prescribed motion (the same answer on every rank)."""
+        self.compile()
+        n = len(self._drives)
+        return bool(n if self.comm.size == 1 else self.comm.allreduce(n, op=MPI.SUM))
+
+    def drive_rates(self, t: float, h: float):
+        """(local DOF, velocity, acceleration) of each prescribed motion at t, by
+        one-sided second-order differences of the positions with step h (drives are
+        given as positions only; used for the initial state of the time integrator)."""
+        out = []
+        for d, g in self._drives:
+            g0, g1, g2, g3 = (float(g(t + k * h)) for k in range(4))
+            out.append((d, (-3 * g0 + 4 * g1 - g2) / (2 * h),
+                        (2 * g0 - 5 * g1 + 4 * g2 - g3) / (h * h)))
+        return out
 
     def set_state(self, x: PETSc.Vec):
         """q <- x, slaves back-substituted from their masters (ghosts updated)."""

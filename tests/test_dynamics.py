@@ -295,3 +295,54 @@ def test_per_bar_classical_pendulum_equals_pure_classical():
         tips.append(m.value(0, 1.0, "r", ga.q))
     assert tips[0][1] < -0.3  # it swings
     assert np.allclose(tips[0], tips[1], rtol=1e-8, atol=1e-10)
+
+
+def _accelerated_frame(case, frame, acc=2.0, t_end=0.2):
+    """Bars held at two points that move with y = acc t^2 / 2 ("moving"), or held fixed
+    under gravity -acc ("gravity"): the same motion relative to the supports."""
+    from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
+    from ancf_ufl.solvers import BeamProblem
+
+    P = [(0.0, 0.0), (1.0, 0.0), (0.5, 0.8)]
+    if case == "triangle":  # pin joints; a classical bar inside the non-locking space
+        bars = [Bar(P[0], P[1], 2), Bar(P[1], P[2], 2, element="classical"), Bar(P[2], P[0], 2)]
+        element = "nonlocking"
+    else:
+        bars, element = [Bar(P[0], P[1], 2)], case
+    m = BeamModel(bars, element, TABLE1, RectangularSection(0.02, 0.02),
+                  gravity=(0.0, 0.0) if frame == "moving" else (0.0, -acc))
+    if case == "triangle":
+        for j in ((0, 1.0, 1, 0.0), (1, 1.0, 2, 0.0), (2, 1.0, 0, 0.0)):
+            m.join([j[:2], j[2:]])
+    for fr in (0.0, 1.0):
+        if frame == "moving":
+            m.prescribe(0, fr, 0, lambda t, x=fr: x)
+            m.prescribe(0, fr, 1, lambda t: 0.5 * acc * t * t)
+        else:
+            m.pin(0, fr)
+    ga = GeneralizedAlpha(BeamProblem(m), dt=1e-3, rho_inf=0.9)
+    q0 = m.create_vector()
+    m.get_state(q0)
+    ga.set_initial_state(q0)
+    ga.run(t_end)
+    moving = frame == "moving"
+    nodes = [(0, 0.5)] + ([(1, 0.5), (2, 0.0), (2, 0.25)] if case == "triangle" else [])
+    y = [m.value(*nd, "r", ga.q)[1] - (0.5 * acc * ga.t**2 if moving else 0.0) for nd in nodes]
+    v = [m.value(*nd, "r", ga.v)[1] - (acc * ga.t if moving else 0.0) for nd in nodes]
+    return np.array(y), np.array(v)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("case", ["nonlocking", "classical", "triangle"])
+def test_prescribed_acceleration_equals_gravity(case):
+    """Equivalence principle: supports accelerated by a equal fixed supports under gravity
+    -a. The discrete equations agree exactly (f_int is translation invariant, M times the
+    translation is the gravity load), so the prescribed motions' inertia on the free DOFs
+    (the mass columns of the drives, and through the constraint rows of a classical bar
+    the slaves' share) must be in the residual: without it the mid-span was 8.6e-5 m
+    (non-locking), 1.1e-3 m (classical) and the triangle's apex 1.1e-5 m off."""
+    ym, vm = _accelerated_frame(case, "moving")
+    yg, vg = _accelerated_frame(case, "gravity")
+    assert yg[0] < -0.01  # the soft bar sags by centimetres: a real test
+    assert np.allclose(ym, yg, rtol=0, atol=1e-9)
+    assert np.allclose(vm, vg, rtol=0, atol=1e-7)

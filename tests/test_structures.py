@@ -127,7 +127,7 @@ def test_prescribed_slider_motion():
     rigid = RigidScissorArray.like(arr)
     for row in res["points"]["a4"][1:]:
         pos = rigid.joint("a4", *state(row[0]))[0]
-        assert np.allclose(row[1:3], pos, atol=2e-4)  # elastic lag, measured 7e-5 m
+        assert np.allclose(row[1:3], pos, atol=2e-4)  # elastic lag, measured 3.8e-5 m
 
 
 def test_gmsh_file_round_trip(tmp_path):

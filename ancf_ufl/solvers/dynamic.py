@@ -77,8 +77,10 @@ def chung_hulbert(rho_inf: float):
 class GeneralizedAlpha:
     """Generalized-alpha integrator for a problem with the interface of :class:`BeamProblem`.
 
-    ``problem`` provides: ``comm``, ``mass`` (PETSc Mat, rows of constrained
-    DOFs zero), ``residual(q, t, b)`` (f_int - f_ext into b, constrained rows
+    ``problem`` provides: ``comm``, ``mass`` (PETSc Mat, rows and columns of
+    constrained DOFs zero), optionally ``has_drives``, ``drive_inertia(y, out)`` (the
+    inertial force of the prescribed DOFs' accelerations y on the others) and
+    ``set_drive_rates(v, a, t, h)`` (their velocity and acceleration), ``residual(q, t, b)`` (f_int - f_ext into b, constrained rows
     untouched), ``tangent(q, t, A)`` (K into A, identity on constrained
     rows), ``constrain(x, t, b)`` (b = x - g(t) on constrained rows),
     ``set_constrained(x, t)`` and ``create_vector()``.
@@ -104,6 +106,10 @@ class GeneralizedAlpha:
         self.b = p.create_vector()
         self.x = p.create_vector()
         self.J = p.create_matrix()
+        # prescribed motions: their accelerations act on the free DOFs through the columns
+        # of M that the Dirichlet assembly zeroes, a force fixed within a step (fd)
+        self._drives = bool(getattr(p, "has_drives", False))
+        self.fd = p.create_vector() if self._drives else None
         self.snes = create_snes(p.comm, prefix, self, self.b, self.J)
         # adaptive steps (run() and march()): -ancf_dyn_adapt_tol = allowed local error (m)
         tol = opts.getReal(prefix + "adapt_tol", 0.0)
@@ -155,16 +161,24 @@ class GeneralizedAlpha:
             v0.copy(self.v)
         self.t = float(t0)
         self.p.set_constrained(self.q, self.t)
-        # consistent initial acceleration
+        # consistent initial acceleration, M a0 = -R(q0, t0); prescribed motions enter
+        # with their own velocity (unless v0 is given) and acceleration, whose inertia
+        # acts on the free DOFs (the columns of M at the drives)
         self.b.set(0.0)
         self.p.residual(self.q, self.t, self.b)
         self.b.scale(-1.0)
+        self.a.set(0.0)
+        if self._drives:
+            self.p.set_drive_rates(self.v if v0 is None else None, self.a, self.t, self.dt)
+            self.p.drive_inertia(self.a, self.tmp)
+            self.b.axpy(-1.0, self.tmp)
         Mbc = self.p.mass_with_identity()
         ksp = PETSc.KSP().create(self.p.comm)
         ksp.setOperators(Mbc)
         ksp.setType("preonly")
         ksp.getPC().setType("lu")
         self.p.zero_constrained(self.b)
+        self.b.axpy(1.0, self.a)  # rows of the drives: a0 = the prescribed acceleration
         ksp.solve(self.b, self.a)
         ksp.destroy()
         if hasattr(self.p, "complete"):
@@ -188,7 +202,9 @@ class GeneralizedAlpha:
         # + M [(1-am) a1 + am a0] / (1-af)
         self.tmp.scale(1 - self.am)
         self.tmp.axpy(self.am, self.a)
-        self.p.mass.multAdd(self.tmp, F, F)  # rows of constrained DOFs of M are zero
+        self.p.mass.multAdd(self.tmp, F, F)  # columns of constrained DOFs of M are zero
+        if self._drives:
+            F.axpy(1.0, self.fd)  # the prescribed motions' share, fixed within the step
         F.scale(1.0 / (1 - self.af))
         self.p.constrain(x, self.t + self.dt, F)
 
@@ -215,6 +231,11 @@ class GeneralizedAlpha:
         self.pred.axpy(h * h * (0.5 - b), self.a)
         self.x.waxpy(b * h * h, self.a, self.pred)
         self.p.set_constrained(self.x, self.t + h)
+        if self._drives:  # the drives' stage acceleration (1-am) a1 + am a0 and its force
+            self._stage(self.x)
+            self.tmp.scale(1 - self.am)
+            self.tmp.axpy(self.am, self.a)
+            self.p.drive_inertia(self.tmp, self.fd)
         t0 = time.perf_counter()
         self.snes.solve(None, self.x)
         reason = self.snes.getConvergedReason()
@@ -362,6 +383,16 @@ class BeamProblem:
         self.comm = model.comm
         self.load = load or (lambda t: 1.0)
         self.mass = model.assemble_matrix(model.mass, diag=0.0)
+        # prescribed motions accelerate the free DOFs through the mass columns M_fd that
+        # the Dirichlet assembly zeroes (and, through the affine constraint rows, the
+        # slaves that depend on them): the action of M on their accelerations, a form
+        # compiled only if there are drives
+        self.has_drives = model.has_drives
+        if self.has_drives:
+            import ufl
+
+            self._da = fem.Function(model.V)
+            self._drive_form = fem.form(ufl.action(model.mass_form(), self._da))
         self.mass_full = fem_petsc.assemble_matrix(model.mass)
         self.mass_full.assemble()
         self._tmp = fem_petsc.create_vector(model.V)
@@ -399,6 +430,42 @@ class BeamProblem:
     def complete(self, y):
         """Slaves of a rate vector (v, a) from its masters (pin constraints are homogeneous)."""
         self.model.enforce(y, values=False)
+
+    def drive_inertia(self, y, out):
+        """out = C^T M y_d: the inertial force of the prescribed motions' accelerations
+        (the drives' entries of y, and through the affine constraint rows the slaves'
+        share of them) on the other DOFs; zero on the constrained rows."""
+        m, f = self.model, self._da
+        n = m.n_owned
+        d = m.fixed_dofs[m.fixed_dofs < n]
+        f.x.array[:] = 0.0
+        with y.localForm() as yl:
+            f.x.array[d] = yl.array[d]  # fixed supports hold 0: only drives count
+        if m.mpc is not None:
+            m._affine.apply(f.x.array)
+        f.x.scatter_forward()
+        with out.localForm() as ol:
+            ol.set(0.0)
+        if m.mpc is None:
+            self._fp.assemble_vector(out, self._drive_form)
+        else:
+            import dolfinx_mpc
+
+            dolfinx_mpc.assemble_vector(self._drive_form, m.mpc, out)
+        out.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        self._fp.set_bc(out, m.bcs, alpha=0.0)
+
+    def set_drive_rates(self, v, a, t, h):
+        """Velocity (into v, unless None) and acceleration (into a) of the prescribed
+        motions at t (differences with step h)."""
+        rates = self.model.drive_rates(t, h)
+        for vec, k in ((v, 1), (a, 2)):
+            if vec is None:
+                continue
+            with vec.localForm() as vl:
+                for r in rates:
+                    vl.array[r[0]] = r[k]
+            vec.stateIncrease()
 
     def zero_constrained(self, b):
         self._fp.set_bc(b, self.model.bcs, alpha=0.0)
