@@ -253,7 +253,7 @@ class _AffineRows:
         return out
 
     def apply(self, array):
-        """Add the fixed DOFs' share to the slaves of a local array (owned part), from the
+        """Add the fixed DOFs' share to the slaves (owned and ghost) of a local array, from the
         array's own entries at the fixed DOFs: for positions the supports' and drives'
         values, for rates (velocities, accelerations) theirs."""
         if not self.active:

@@ -563,6 +563,7 @@ class BeamModel:
             self._qw = fem.Function(W)
         self.W = self.V if self.mpc is None else self.mpc.function_space
         self.n_owned = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
+        self._n_local = len(self.q.x.array)  # owned + V's ghosts
         self.point_forces = self._point_force_vector()
         self._compiled = True
 
@@ -633,11 +634,8 @@ class BeamModel:
             fem_petsc.set_bc(x, self.bcs)
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         if self.mpc is not None:  # masters (possibly ghosts) are current: slaves from them
-            self.mpc.backsubstitution(x)
-            if self._affine.active:  # + the fixed DOFs' share, from x's own entries
-                with x.localForm() as xl:
-                    self._affine.apply(xl.array)
-                x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+            with x.localForm() as xl:
+                self._backsubstitute(xl.array)
         # x changed through its local form, and on the ranks with supports only: PETSc did
         # not see it, and a norm cached before stayed valid on the other ranks, so that
         # only some ranks joined the next norm's reduction (the pendulum hung on 2 ranks)
@@ -674,14 +672,19 @@ class BeamModel:
             return
         qw = self._qw
         x.copy(qw.x.petsc_vec)
-        qw.x.scatter_forward()
-        self.mpc.homogenize(qw)
-        self.mpc.backsubstitution(qw)
-        n = self.n_owned
+        qw.x.scatter_forward()  # the one exchange: ghost masters
+        self._backsubstitute(qw.x.array)
+        self.q.x.array[:] = qw.x.array[:self._n_local]  # W's ghosts begin with V's
+
+    def _backsubstitute(self, array):
+        """Slaves (owned and ghost) of a local array in W's layout whose masters, ghosts
+        included, are current: from the masters and, for affine rows, from the array's
+        fixed DOFs. No exchange is needed after it: the constraint has the rows of the
+        ghost slaves too, with their masters among W's ghosts (the dolfinx_mpc wrapper
+        would scatter again; its C++ call overwrites the slaves)."""
+        self.mpc._cpp_object.backsubstitution(array)
         if self._affine.active:
-            self._affine.apply(qw.x.array)
-        self.q.x.array[:n] = qw.x.array[:n]
-        self.q.x.scatter_forward()
+            self._affine.apply(array)
 
     def get_state(self, x: PETSc.Vec):
         """x <- q (owned entries; ghosts updated)."""

@@ -102,6 +102,9 @@ class SubstructureLU:
         self.kbuf = np.zeros(sum(int(c) ** 2 for c in counts))
         self.kcounts = counts ** 2
         self.kdispls = np.concatenate([[0], np.cumsum(self.kcounts)[:-1]]).astype(np.int64)
+        # where the gathered blocks (rank p: U_p^T W_p, cp x cp, row-major) go in C
+        self.c_index = np.concatenate(
+            [(self.partner[g][:, None] * k + g[None, :]).ravel() for g in self._cols_of_rank])
         self.col_of = {}  # global column -> position among mine
         for i, c in enumerate(self.mycols):
             self.col_of[int(c)] = i
@@ -109,27 +112,52 @@ class SubstructureLU:
         self.w = np.zeros(kp)
         self.dx = np.zeros(nloc)
 
-    def _fill_U(self, P, comm):
-        """U_p from the current coupling blocks B (hubs read theirs; all are shared)."""
+    def _fixed_U(self, comm):
+        """What of U the pattern fixes, found once: the identity columns at the hubs'
+        coupled rows, where each hub's B blocks go in the gathered buffer, and U's
+        nonzero rows (U^T y and U^T W only need those)."""
         me = comm.rank
-        mine = {}
-        for h, o, base, n in self.blocks:
-            if h == me:
-                r, c = self.coupled[o]
-                mine[(h, o)] = (c, P.getValues(r.astype(np.int32), c.astype(np.int32)))
-        allB = {}
-        for d in comm.allgather(mine):
-            allB.update(d)
         self.U[:] = 0.0
+        sizes = [0] * comm.size  # values of B each rank sends (as hub)
+        self._hub_blocks, self._other_blocks = [], []
+        offsets = {}
+        cols = {}
         for h, o, base, n in self.blocks:
-            if h == me:  # identity columns at the coupled rows
-                r, _ = self.coupled[o]
+            r, c = self.coupled[o] if h == me else (None, None)
+            cols[(h, o)] = comm.bcast(c, root=h)  # the hub's B columns: DOFs of o
+            nb = n * len(cols[(h, o)])
+            offsets[(h, o)] = (sizes[h], nb)
+            sizes[h] += nb
+            if h == me:
                 j = [self.col_of[base + i] for i in range(n)]
                 self.U[r - self.r0, j] = 1.0
-            elif o == me:  # B^T columns on this rank's coupled DOFs
-                c, B = allB[(h, o)]
+                self._hub_blocks.append((r.astype(np.int32), c.astype(np.int32)))
+        bdispls = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        for h, o, base, n in self.blocks:
+            if o == me:
+                c = cols[(h, o)]
+                off, nb = offsets[(h, o)]
                 j = [self.col_of[base + n + i] for i in range(n)]
-                self.U[np.ix_(c - self.r0, j)] = B.T
+                self._other_blocks.append((bdispls[h] + off, nb, c - self.r0, np.array(j), n))
+        self._bsizes = np.array(sizes, dtype=np.int64)
+        self._bdispls = bdispls
+        self._bbuf = np.zeros(int(sum(sizes)))
+        used = np.any(self.U != 0.0, axis=1)  # the hubs' identity rows
+        for _, _, rows, _, _ in self._other_blocks:
+            used[rows] = True  # the rows of B^T
+        self.urows = np.flatnonzero(used)
+        self.Ur = self.U[self.urows]
+
+    def _fill_U(self, P, comm):
+        """U_p from the current coupling blocks B: each hub reads its blocks, one
+        Allgatherv of the values (fixed layout), the other side writes B^T."""
+        mine = [P.getValues(r, c).ravel() for r, c in self._hub_blocks]
+        send = np.concatenate(mine) if mine else np.zeros(0)
+        comm.Allgatherv(send, [self._bbuf, self._bsizes, self._bdispls, MPI.DOUBLE])
+        for start, nb, rows, j, n in self._other_blocks:
+            B = self._bbuf[start:start + nb].reshape(n, len(rows))  # rows of h x columns here
+            self.U[np.ix_(rows, j)] = B.T
+        self.Ur = self.U[self.urows]
         self.Umat.getDenseArray(readonly=False)[:] = self.U
         self.Umat.assemble()
 
@@ -155,22 +183,19 @@ class SubstructureLU:
             return
         if self._pattern != P.handle:  # a new matrix (petsc4py wraps the same one anew)
             self._interface(P, comm)
+            if self.k:
+                self._fixed_U(comm)
             self._pattern = P.handle
         if self.k == 0:
             return
         self._fill_U(P, comm)
         self.F.matSolve(self.Umat, self.X)
         self.W = self.X.getDenseArray()  # D_p^-1 U_p
-        Kp = self.U.T @ self.W  # U[:, a]^T W[:, b] for a, b among this rank's columns
+        Kp = self.Ur.T @ self.W[self.urows]  # U[:, a]^T W[:, b], a, b among this rank's columns
         comm.Allgatherv(np.ascontiguousarray(Kp.ravel()),
                         [self.kbuf, self.kcounts, self.kdispls, MPI.DOUBLE])
-        k = self.k
-        C = np.eye(k)
-        for p, gcols in enumerate(self._cols_of_rank):  # (V^T W)[i, j] = U[:, partner(i)]^T W[:, j]
-            cp = len(gcols)
-            if cp:
-                Kblk = self.kbuf[self.kdispls[p]:self.kdispls[p] + cp * cp].reshape(cp, cp)
-                C[np.ix_(self.partner[gcols], gcols)] += Kblk
+        C = np.eye(self.k)
+        C.ravel()[self.c_index] += self.kbuf  # (V^T W)[i, j] = U[:, partner(i)]^T W[:, j]
         self.Cmine = np.linalg.inv(C)[self.mycols, :]
 
     def apply(self, pc, b, x):
@@ -182,7 +207,7 @@ class SubstructureLU:
         if self.k == 0:
             x.stateIncrease()  # written through a NumPy view
             return
-        np.dot(self.U.T, xa, out=self.t)  # U_p^T y
+        np.dot(self.Ur.T, xa[self.urows], out=self.t)  # U_p^T y (U's nonzero rows)
         self.comm.Allgatherv(self.t, [self.tbuf, self.counts, self.displs, MPI.DOUBLE])
         np.dot(self.Cmine, self.tbuf[self.vt_index], out=self.w)
         np.dot(self.W, self.w, out=self.dx)
