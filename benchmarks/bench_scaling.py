@@ -5,7 +5,8 @@ iterations per step, peak memory (this process); a short force-driven deployment
 --steps steps with dt = 1e-3. Then the 100- and 300-SLE cases under mpirun -n 1 and -n 2
 (through the ancf-ufl command; 2 ranks with the default substructuring LU and with MUMPS),
 each --reps times, with the speed-up of the fastest runs and the largest position
-difference. Also the time before the first step of `ancf-ufl run` on the 3-SLE scene
+difference; and the ceiling: two independent serial runs of the n/2 array at the same
+time (what 2 ranks would take if splitting cost nothing, on this machine). Also the time before the first step of `ancf-ufl run` on the 3-SLE scene
 with a warm FFCx cache (median of the runs) and with an empty one.
 Writes benchmarks/results/scaling.json.
 
@@ -83,6 +84,28 @@ def ancf_run(ranks, scene_file, out, extra=(), cache=None):
     return json.loads((out / "summary.json").read_text()), wall
 
 
+def ancf_run_pair(scene_file, out, extra=()):
+    """Two independent serial runs of one scene at the same time (one per core): the
+    speed of a rank's share of the work with no coupling, on this machine. Returns the
+    slower run's ms per step."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    procs = []
+    for i in range(2):
+        cmd = [sys.executable, "-m", "ancf_ufl", "run", str(scene_file), "-o", str(out / str(i)),
+               "-q", *extra]
+        procs.append(subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.PIPE, text=True))
+    ms = []
+    for i, p in enumerate(procs):
+        _, err = p.communicate()
+        if p.returncode != 0:
+            raise RuntimeError(err)
+        s = json.loads((out / str(i) / "summary.json").read_text())
+        ms.append(1e3 * s["wall_time_solve"] / s["steps"])
+    return max(ms)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--steps", type=int, default=200)
@@ -111,8 +134,10 @@ def main(argv=None):
     out["mpi_sizes"] = []
     for n in [int(v) for v in args.mpi_sizes.split(",")]:
         sc = scene(n, args.steps * 1e-3)
+        half = scene(n // 2, args.steps * 1e-3)
         times = {k: [] for k in configs}
         finals, walls = {}, {k: [] for k in configs}
+        pair = []  # the ceiling: two independent n/2 arrays at once, one per core
         for rep in range(args.reps):
             for key, (ranks, extra) in configs.items():
                 s, wall = ancf_run(ranks, sc, tmp / f"n{n}-{rep}-{ranks}{len(extra)}",
@@ -120,6 +145,7 @@ def main(argv=None):
                 times[key].append(1e3 * s["wall_time_solve"] / s["steps"])
                 walls[key].append(wall)
                 finals[key] = s["final"]
+            pair.append(ancf_run_pair(half, tmp / f"pair{n}-{rep}", ("-ancf_dyn_snes_atol", "1e-12")))
         keys = [k for k in finals["1"] if k.endswith(("_x", "_y"))]
         diff = max(abs(finals["1"][k] - finals["2"][k]) for k in keys)
         res = {"n": n, "reps": args.reps, "max_position_diff": diff, "runs": {
@@ -129,12 +155,18 @@ def main(argv=None):
         res["speedup"] = res["runs"]["1"]["ms_per_step_min"] / res["runs"]["2"]["ms_per_step_min"]
         res["speedup_mumps"] = (res["runs"]["1"]["ms_per_step_min"]
                                 / res["runs"]["2 (MUMPS)"]["ms_per_step_min"])
+        res["pair_half_ms_per_step_min"] = min(pair)
+        res["pair_half_ms_per_step_all"] = pair
+        res["speedup_ceiling"] = res["runs"]["1"]["ms_per_step_min"] / min(pair)
         table(f"{n}-SLE array under MPI ({args.steps} steps, {args.reps} runs each)",
               ["ranks", "ms/step min", "ms/step med", "process s"],
               [[k, r["ms_per_step_min"], r["ms_per_step_median"], r["wall_process_min"]]
                for k, r in res["runs"].items()], ["12s", "12.3f", "12.3f", "12.2f"])
         print(f"speed-up on 2 ranks {res['speedup']:.2f} (MUMPS: {res['speedup_mumps']:.2f}); "
-              f"largest position difference {diff:.2e} m\n")
+              f"largest position difference {diff:.2e} m")
+        print(f"ceiling: two independent {n // 2}-SLE runs at once, {min(pair):.3f} ms/step "
+              f"(slower of the two, fastest of {args.reps}): speed-up "
+              f"{res['speedup_ceiling']:.2f} if 2 ranks cost no more than their halves\n")
         out["mpi_sizes"].append(res)
     out["mpi"] = out["mpi_sizes"][0]
     # warm start: the 3-SLE scene for one step; the first run fills an empty cache (cold)

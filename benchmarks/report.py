@@ -101,6 +101,16 @@ def main():
         L.append(f"- {m['n']} SLEs: speed-up on 2 ranks {m['speedup']:.2f} (with MUMPS "
                  f"{m['speedup_mumps']:.2f}); largest difference of the final positions from "
                  f"serial {m['max_position_diff']:.1e} m.")
+    L += ["", "The ceiling on this machine: two independent serial runs of the half-size "
+          "array at the same time (one per core; the slower run, fastest of "
+          f"{sc['mpi']['reps']}) are what 2 ranks would take if splitting the array cost "
+          "nothing:", ""]
+    for m in sc["mpi_sizes"]:
+        if "speedup_ceiling" in m:
+            L.append(f"- {m['n'] // 2} SLEs twice at once: {m['pair_half_ms_per_step_min']:.3f} "
+                     f"ms/step, against {m['runs']['1']['ms_per_step_min']:.3f} for {m['n']} SLEs "
+                     f"on one rank: ceiling {m['speedup_ceiling']:.2f} (measured "
+                     f"{m['speedup']:.2f}).")
     L += ["", "## Start-up", "",
           f"`ancf-ufl run` of the 3-SLE scene: {sc['time_to_first_step_warm']:.2f} s (median of "
           f"{len(sc['time_to_first_step_warm_all'])} runs, fastest "
@@ -131,7 +141,16 @@ def main():
                   "| part | 1 rank (ms/step) | 2 ranks (ms/step) |", "|---|---|---|"]
             for part in ph["2"]:
                 L.append(f"| {part} | {ph['1'].get(part, 0):.3f} | {ph['2'].get(part, 0):.3f} |")
-            L.append("")
+            rest = {r: ph[r]["time loop"] - ph[r]["residual callback (all)"]
+                    - ph[r]["Jacobian callback (all)"] for r in ("1", "2")}
+            L += ["", "The rest of the time loop (the linear solves, on 2 ranks the substructuring "
+                  f"LU, and SNES's own vector work and reductions): {rest['1']:.3f} ms per step on "
+                  f"1 rank, {rest['2']:.3f} on 2. This part does not gain, while the callbacks "
+                  f"gain {ph['1']['residual callback (all)'] / ph['2']['residual callback (all)']:.2f}x"
+                  " (residual) and "
+                  f"{ph['1']['Jacobian callback (all)'] / ph['2']['Jacobian callback (all)']:.2f}x "
+                  "(Jacobian): with the ceiling above, it is this code's parallel overhead, not "
+                  "the machine, that keeps the speed-up below 1.6.", ""]
     # the targets of issue 7, checked against the numbers above
     def run_of(**kw):
         for d in dep["runs"]:
