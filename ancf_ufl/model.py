@@ -666,15 +666,20 @@ class BeamModel:
 
     def set_state(self, x: PETSc.Vec):
         """q <- x, slaves back-substituted from their masters (ghosts updated)."""
+        self.to_function(x, self.q)
+
+    def to_function(self, x: PETSc.Vec, f):
+        """Function f (on V) <- the reduced vector x: slaves from their masters and from
+        x's fixed entries, ghosts current (one exchange)."""
         if self.mpc is None:
-            x.copy(self.q.x.petsc_vec)
-            self.q.x.scatter_forward()
+            x.copy(f.x.petsc_vec)
+            f.x.scatter_forward()
             return
         qw = self._qw
         x.copy(qw.x.petsc_vec)
         qw.x.scatter_forward()  # the one exchange: ghost masters
         self._backsubstitute(qw.x.array)
-        self.q.x.array[:] = qw.x.array[:self._n_local]  # W's ghosts begin with V's
+        f.x.array[:] = qw.x.array[:self._n_local]  # W's ghosts begin with V's
 
     def _backsubstitute(self, array):
         """Slaves (owned and ghost) of a local array in W's layout whose masters, ghosts
@@ -693,26 +698,54 @@ class BeamModel:
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         x.stateIncrease()  # written through the local form: no cached norm may survive
 
-    def assemble_residual(self, x: PETSc.Vec, b: PETSc.Vec):
-        """b = C^T (f_int(x) - lambda f_ext) at the current load factor; Dirichlet rows zero."""
+    def assemble_residual(self, x: PETSc.Vec, b: PETSc.Vec, form=None):
+        """b = C^T (f_int(x) - lambda f_ext) at the current load factor; Dirichlet rows zero.
+        ``form``: another residual form of q (default the static one), e.g. the dynamic
+        one of :meth:`dynamic_forms`."""
+        form = self.residual if form is None else form
         self.set_state(x)
         with b.localForm() as bl:
             bl.set(0.0)
         if self.mpc is None:
-            fem_petsc.assemble_vector(b, self.residual)
+            fem_petsc.assemble_vector(b, form)
         else:
             import dolfinx_mpc
 
-            dolfinx_mpc.assemble_vector(self.residual, self.mpc, b)
+            dolfinx_mpc.assemble_vector(form, self.mpc, b)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         b.axpy(-float(self.load_factor.value), self.point_forces)
         fem_petsc.set_bc(b, self.bcs, alpha=0.0)
 
-    def assemble_tangent(self, x: PETSc.Vec, A: PETSc.Mat):
-        """A = C^T K(x) C, identity on the rows and columns of constrained DOFs."""
+    def assemble_tangent(self, x: PETSc.Vec, A: PETSc.Mat, form=None):
+        """A = C^T K(x) C, identity on the rows and columns of constrained DOFs (``form``:
+        another tangent of q with the pattern of the static one)."""
         self.set_state(x)
         A.zeroEntries()
-        self.assemble_matrix(self.tangent, A)
+        self.assemble_matrix(self.tangent if form is None else form, A)
+
+    def dynamic_forms(self):
+        """The equations of motion's residual and tangent with the inertia inside (Eq. 32):
+
+            R_dyn(q) = f_int(q) - f_ext + M (c q + g),   K_dyn = K(q) + c M,
+
+        with ``c`` a Constant and ``g`` a Function on V that the time integrator sets per
+        step (generalized alpha: the stage acceleration is c q_alpha + g). Assembled in
+        one pass with the internal forces, the inertia needs no mass-matrix product, no
+        extra exchange, and a prescribed motion's acceleration (g at its DOFs, and
+        through the affine rows at the slaves that depend on it) acts on the free DOFs.
+        Built and compiled once, on first use; returns (c, g, residual, tangent)."""
+        self.compile()
+        if getattr(self, "_dynamic", None) is None:
+            c, g = fem.Constant(self.mesh, 0.0), fem.Function(self.V)
+            dq, du = ufl.TestFunction(self.V), ufl.TrialFunction(self.V)
+            rc, ry = ufl.split(self.q)
+            gc, gy = ufl.split(g)
+            vc, vy = ufl.split(dq)
+            inertia = mass_density(c * rc + gc, c * ry + gy, vc, vy, self.material.rho,
+                                   self.section_rule) * ufl.dx(metadata={"quadrature_degree": 6})
+            R = self.residual_ufl + inertia
+            self._dynamic = (c, g, fem.form(R), fem.form(ufl.derivative(R, self.q, du)))
+        return self._dynamic
 
     def _point_force_vector(self) -> PETSc.Vec:
         """Nodal forces; a force on a joined node acts on the joint's master node (C^T f)."""

@@ -13,7 +13,10 @@ and per step, with unknown q_{n+1} (Newmark relations for v, a):
 
 The Jacobian is shift M + K(q_{n+1-alpha_f}), shift = (1-alpha_m)/((1-alpha_f) beta h^2)
 (the residual is divided by 1-alpha_f): one consistent tangent from
-``ufl.derivative``. PETSc's alpha2 TS integrates the same scheme; this loop is
+``ufl.derivative``. For beam models the inertia is inside the forms: the stage
+acceleration is shift q_alpha + g with g fixed within a step, so the residual form
+integrates f_int + M (shift q + g) in one pass and the tangent is K + shift M
+(``BeamModel.dynamic_forms``); no mass-matrix product or matrix sum per iteration. PETSc's alpha2 TS integrates the same scheme; this loop is
 written out so that the initial acceleration is the consistent one
 (M a_0 = f_ext(0) - f_int(q_0)), the output times are exact, and constraints
 (Dirichlet rows, later multipoint constraints) enter in one place.
@@ -78,9 +81,10 @@ class GeneralizedAlpha:
     """Generalized-alpha integrator for a problem with the interface of :class:`BeamProblem`.
 
     ``problem`` provides: ``comm``, ``mass`` (PETSc Mat, rows and columns of
-    constrained DOFs zero), optionally ``has_drives``, ``drive_inertia(y, out)`` (the
-    inertial force of the prescribed DOFs' accelerations y on the others) and
-    ``set_drive_rates(v, a, t, h)`` (their velocity and acceleration), ``residual(q, t, b)`` (f_int - f_ext into b, constrained rows
+    constrained DOFs zero), optionally ``inertia_in_forms`` with ``set_inertia(c, g)``
+    (its residual then includes M (c q + g) and its tangent c M: no product with
+    ``mass`` per residual), ``has_drives`` and ``set_drive_rates(v, a, t, h)``
+    (prescribed motions' velocity and acceleration), ``residual(q, t, b)`` (f_int - f_ext into b, constrained rows
     untouched), ``tangent(q, t, A)`` (K into A, identity on constrained
     rows), ``constrain(x, t, b)`` (b = x - g(t) on constrained rows),
     ``set_constrained(x, t)`` and ``create_vector()``.
@@ -106,10 +110,11 @@ class GeneralizedAlpha:
         self.b = p.create_vector()
         self.x = p.create_vector()
         self.J = p.create_matrix()
-        # prescribed motions: their accelerations act on the free DOFs through the columns
-        # of M that the Dirichlet assembly zeroes, a force fixed within a step (fd)
+        # BeamProblem assembles the inertia inside its residual and tangent (set_inertia
+        # per step); other problems give M, and the residual adds M a
+        self._forms = bool(getattr(p, "inertia_in_forms", False))
         self._drives = bool(getattr(p, "has_drives", False))
-        self.fd = p.create_vector() if self._drives else None
+        self.g = p.create_vector() if self._forms else None
         self.snes = create_snes(p.comm, prefix, self, self.b, self.J)
         # adaptive steps (run() and march()): -ancf_dyn_adapt_tol = allowed local error (m)
         tol = opts.getReal(prefix + "adapt_tol", 0.0)
@@ -164,14 +169,14 @@ class GeneralizedAlpha:
         # consistent initial acceleration, M a0 = -R(q0, t0); prescribed motions enter
         # with their own velocity (unless v0 is given) and acceleration, whose inertia
         # acts on the free DOFs (the columns of M at the drives)
-        self.b.set(0.0)
-        self.p.residual(self.q, self.t, self.b)
-        self.b.scale(-1.0)
         self.a.set(0.0)
         if self._drives:
             self.p.set_drive_rates(self.v if v0 is None else None, self.a, self.t, self.dt)
-            self.p.drive_inertia(self.a, self.tmp)
-            self.b.axpy(-1.0, self.tmp)
+        if self._forms:  # the inertia of the drives' accelerations (a holds only those)
+            self.p.set_inertia(0.0, self.a)
+        self.b.set(0.0)
+        self.p.residual(self.q, self.t, self.b)
+        self.b.scale(-1.0)
         Mbc = self.p.mass_with_identity()
         ksp = PETSc.KSP().create(self.p.comm)
         ksp.setOperators(Mbc)
@@ -191,30 +196,44 @@ class GeneralizedAlpha:
         h, b = self.dt, self.beta
         self.qa.axpby(1 - self.af, 0.0, x)
         self.qa.axpy(self.af, self.q)
-        # a1 = (x - pred)/(beta h^2),  pred = q + h v + h^2 (1/2 - beta) a
-        self.tmp.waxpy(-1.0, self.pred, x)
-        self.tmp.scale(1.0 / (b * h * h))
+        if not self._forms:  # a1 = (x - pred)/(beta h^2),  pred = q + h v + h^2 (1/2 - beta) a
+            self.tmp.waxpy(-1.0, self.pred, x)
+            self.tmp.scale(1.0 / (b * h * h))
 
     def _F(self, snes, x, F):
         self._stage(x)
         F.set(0.0)
         self.p.residual(self.qa, self.t + (1 - self.af) * self.dt, F)
-        # + M [(1-am) a1 + am a0] / (1-af)
-        self.tmp.scale(1 - self.am)
-        self.tmp.axpy(self.am, self.a)
-        self.p.mass.multAdd(self.tmp, F, F)  # columns of constrained DOFs of M are zero
-        if self._drives:
-            F.axpy(1.0, self.fd)  # the prescribed motions' share, fixed within the step
+        if not self._forms:  # + M [(1-am) a1 + am a0]
+            self.tmp.scale(1 - self.am)
+            self.tmp.axpy(self.am, self.a)
+            self.p.mass.multAdd(self.tmp, F, F)  # columns of constrained DOFs of M are zero
         F.scale(1.0 / (1 - self.af))
         self.p.constrain(x, self.t + self.dt, F)
 
     def _J(self, snes, x, A, P):
         self._stage(x)
-        self.p.tangent(self.qa, self.t + (1 - self.af) * self.dt, A)
-        shift = (1 - self.am) / ((1 - self.af) * self.beta * self.dt**2)
-        A.axpy(shift / 1.0, self.p.mass, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        self.p.tangent(self.qa, self.t + (1 - self.af) * self.dt, A)  # with forms: K + c M
+        if not self._forms:
+            A.axpy(self._shift(), self.p.mass,
+                   structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         # K was assembled at q_alpha: dq_alpha/dx = 1-af, divided out with the residual
         return None
+
+    def _shift(self):
+        """d(stage acceleration)/dx / (1-af) = (1-am) / ((1-af) beta h^2)."""
+        return (1 - self.am) / ((1 - self.af) * self.beta * self.dt**2)
+
+    def _set_inertia(self):
+        """The stage acceleration (1-am) a1 + am a_n = c q_alpha + g for this step's
+        predictor, handed to the problem's forms: c = shift, and
+        g = am a_n - (1-am)/(beta h^2) (pred + af/(1-af) q_n)."""
+        h2b = self.beta * self.dt**2
+        g = self.g
+        g.axpby(-(1 - self.am) / h2b, 0.0, self.pred)
+        g.axpy(-(1 - self.am) * self.af / ((1 - self.af) * h2b), self.q)
+        g.axpy(self.am, self.a)
+        self.p.set_inertia(self._shift(), g)
 
     def step(self):
         """Advance by dt; raises ConvergenceError (state unchanged) if Newton fails.
@@ -231,11 +250,8 @@ class GeneralizedAlpha:
         self.pred.axpy(h * h * (0.5 - b), self.a)
         self.x.waxpy(b * h * h, self.a, self.pred)
         self.p.set_constrained(self.x, self.t + h)
-        if self._drives:  # the drives' stage acceleration (1-am) a1 + am a0 and its force
-            self._stage(self.x)
-            self.tmp.scale(1 - self.am)
-            self.tmp.axpy(self.am, self.a)
-            self.p.drive_inertia(self.tmp, self.fd)
+        if self._forms:
+            self._set_inertia()
         t0 = time.perf_counter()
         self.snes.solve(None, self.x)
         reason = self.snes.getConvergedReason()
@@ -382,21 +398,23 @@ class BeamProblem:
         self.model = model
         self.comm = model.comm
         self.load = load or (lambda t: 1.0)
-        self.mass = model.assemble_matrix(model.mass, diag=0.0)
-        # prescribed motions accelerate the free DOFs through the mass columns M_fd that
-        # the Dirichlet assembly zeroes (and, through the affine constraint rows, the
-        # slaves that depend on them): the action of M on their accelerations, a form
-        # compiled only if there are drives
         self.has_drives = model.has_drives
-        if self.has_drives:
-            import ufl
-
-            self._da = fem.Function(model.V)
-            self._drive_form = fem.form(ufl.action(model.mass_form(), self._da))
+        # the inertia inside the residual and tangent forms (model.dynamic_forms): the
+        # integrator sets the stage acceleration c q + g once per step (set_inertia)
+        self.inertia_in_forms = True
+        self._c, self._g, self._residual, self._tangent = model.dynamic_forms()
         self.mass_full = fem_petsc.assemble_matrix(model.mass)
         self.mass_full.assemble()
         self._tmp = fem_petsc.create_vector(model.V)
         self._vfull = fem.Function(model.V)
+
+    @property
+    def mass(self):
+        """The condensed mass C^T M C, constrained rows and columns zero (built on first
+        use: the time loop has the inertia in its forms)."""
+        if not hasattr(self, "_mass"):
+            self._mass = self.model.assemble_matrix(self.model.mass, diag=0.0)
+        return self._mass
 
     def create_vector(self):
         return self.model.create_vector()
@@ -410,14 +428,16 @@ class BeamProblem:
         return self._mass_id
 
     def residual(self, x, t, b):
+        """f_int - f_ext + M (c x + g) (condensed) at x."""
         self.model.load_factor.value = float(self.load(t))
         self.model.set_time(t)
-        self.model.assemble_residual(x, b)
+        self.model.assemble_residual(x, b, self._residual)
 
     def tangent(self, x, t, A):
+        """K(x) + c M (condensed)."""
         self.model.load_factor.value = float(self.load(t))
         self.model.set_time(t)
-        self.model.assemble_tangent(x, A)
+        self.model.assemble_tangent(x, A, self._tangent)
 
     def constrain(self, x, t, b):
         self.model.update_drives(t)
@@ -431,29 +451,11 @@ class BeamProblem:
         """Slaves of a rate vector (v, a) from its masters (pin constraints are homogeneous)."""
         self.model.enforce(y, values=False)
 
-    def drive_inertia(self, y, out):
-        """out = C^T M y_d: the inertial force of the prescribed motions' accelerations
-        (the drives' entries of y, and through the affine constraint rows the slaves'
-        share of them) on the other DOFs; zero on the constrained rows."""
-        m, f = self.model, self._da
-        n = m.n_owned
-        d = m.fixed_dofs[m.fixed_dofs < n]
-        f.x.array[:] = 0.0
-        with y.localForm() as yl:
-            f.x.array[d] = yl.array[d]  # fixed supports hold 0: only drives count
-        if m.mpc is not None:
-            m._affine.apply(f.x.array)
-        f.x.scatter_forward()
-        with out.localForm() as ol:
-            ol.set(0.0)
-        if m.mpc is None:
-            self._fp.assemble_vector(out, self._drive_form)
-        else:
-            import dolfinx_mpc
-
-            dolfinx_mpc.assemble_vector(self._drive_form, m.mpc, out)
-        out.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        self._fp.set_bc(out, m.bcs, alpha=0.0)
+    def set_inertia(self, c, g):
+        """The residual's inertia is M (c q + g) and the tangent's c M from now on (g: a
+        reduced vector; its slaves and fixed entries follow from it)."""
+        self._c.value = float(c)
+        self.model.to_function(g, self._g)
 
     def set_drive_rates(self, v, a, t, h):
         """Velocity (into v, unless None) and acceleration (into a) of the prescribed
