@@ -253,12 +253,34 @@ class BeamModel:
         return self.comm.allreduce(out, op=MPI.SUM)
 
     def joint_gap(self, f=None) -> float:
-        """Largest distance between the nodes of one pin joint in f (0 up to round-off)."""
-        gap = 0.0
-        for nodes in self._joints:
-            p = [self.value(b, fr, "r", f) for b, fr in nodes]
-            gap = max(gap, max(float(np.linalg.norm(pi - p[0])) for pi in p[1:]))
-        return gap
+        """Largest distance between the nodes of one pin joint in f (0 up to round-off).
+
+        One reduction for all joints (the owned positions of every joint node, indexed
+        once): an output row of a 100-SLE array no longer makes hundreds of them."""
+        self.compile()
+        if self._gap_index is None:
+            nodes, first = [], []
+            for js in self._joints:
+                first += [len(nodes)] * len(js)
+                nodes += list(js)
+            rows, cols = [], []
+            for i, (b, fr) in enumerate(nodes):
+                d = self._owned(self.dofs(b, fr, "r"))
+                if len(d) == 2:
+                    rows.append(i)
+                    cols.append(d)
+            self._gap_index = (len(nodes), np.array(rows, dtype=np.int64),
+                               np.array(cols, dtype=np.int64).reshape(-1, 2), np.array(first))
+        n, rows, cols, first = self._gap_index
+        if n == 0:
+            return 0.0
+        f = self.q if f is None else f
+        arr = f.array_r if isinstance(f, PETSc.Vec) else f.x.array
+        p = np.zeros((n, 2))
+        p[rows] = arr[cols]
+        if self.comm.size > 1:
+            p = self.comm.allreduce(p, op=MPI.SUM)
+        return float(np.linalg.norm(p - p[first], axis=1).max())
 
     # -- reference configuration -------------------------------------------
     def _reference_configuration(self):
@@ -518,6 +540,8 @@ class BeamModel:
         if self._compiled:
             return
         self.load_factor = fem.Constant(self.mesh, 1.0)
+        self._gap_index = None  # joint_gap's index, built on first use
+        self._dynamic = None  # dynamic_forms(), built from these forms on first use
         dq = ufl.TestFunction(self.V)
         du = ufl.TrialFunction(self.V)
         Pi = self.strain_energy_form()
@@ -735,7 +759,7 @@ class BeamModel:
         through the affine rows at the slaves that depend on it) acts on the free DOFs.
         Built and compiled once, on first use; returns (c, g, residual, tangent)."""
         self.compile()
-        if getattr(self, "_dynamic", None) is None:
+        if self._dynamic is None:
             c, g = fem.Constant(self.mesh, 0.0), fem.Function(self.V)
             dq, du = ufl.TestFunction(self.V), ufl.TrialFunction(self.V)
             rc, ry = ufl.split(self.q)

@@ -134,7 +134,11 @@ def main(argv=None):
     out["mpi_sizes"] = []
     for n in [int(v) for v in args.mpi_sizes.split(",")]:
         sc = scene(n, args.steps * 1e-3)
-        half = scene(n // 2, args.steps * 1e-3)
+        # the ceiling's runs are 5x longer, so that the two loops surely overlap (their
+        # start-ups differ by a tenth of a second); the reference is n SLEs alone, as long
+        long_steps = 5 * args.steps
+        half, whole = scene(n // 2, long_steps * 1e-3), scene(n, long_steps * 1e-3)
+        alone = []
         times = {k: [] for k in configs}
         finals, walls = {}, {k: [] for k in configs}
         pair = []  # the ceiling: two independent n/2 arrays at once, one per core
@@ -146,6 +150,8 @@ def main(argv=None):
                 walls[key].append(wall)
                 finals[key] = s["final"]
             pair.append(ancf_run_pair(half, tmp / f"pair{n}-{rep}", ("-ancf_dyn_snes_atol", "1e-12")))
+            s, _ = ancf_run(1, whole, tmp / f"alone{n}-{rep}", ("-ancf_dyn_snes_atol", "1e-12"))
+            alone.append(1e3 * s["wall_time_solve"] / s["steps"])
         keys = [k for k in finals["1"] if k.endswith(("_x", "_y"))]
         diff = max(abs(finals["1"][k] - finals["2"][k]) for k in keys)
         res = {"n": n, "reps": args.reps, "max_position_diff": diff, "runs": {
@@ -157,16 +163,19 @@ def main(argv=None):
                                 / res["runs"]["2 (MUMPS)"]["ms_per_step_min"])
         res["pair_half_ms_per_step_min"] = min(pair)
         res["pair_half_ms_per_step_all"] = pair
-        res["speedup_ceiling"] = res["runs"]["1"]["ms_per_step_min"] / min(pair)
+        res["ceiling_steps"] = long_steps
+        res["alone_ms_per_step_min"] = min(alone)
+        res["speedup_ceiling"] = min(alone) / min(pair)
         table(f"{n}-SLE array under MPI ({args.steps} steps, {args.reps} runs each)",
               ["ranks", "ms/step min", "ms/step med", "process s"],
               [[k, r["ms_per_step_min"], r["ms_per_step_median"], r["wall_process_min"]]
                for k, r in res["runs"].items()], ["12s", "12.3f", "12.3f", "12.2f"])
         print(f"speed-up on 2 ranks {res['speedup']:.2f} (MUMPS: {res['speedup_mumps']:.2f}); "
               f"largest position difference {diff:.2e} m")
-        print(f"ceiling: two independent {n // 2}-SLE runs at once, {min(pair):.3f} ms/step "
-              f"(slower of the two, fastest of {args.reps}): speed-up "
-              f"{res['speedup_ceiling']:.2f} if 2 ranks cost no more than their halves\n")
+        print(f"ceiling ({long_steps} steps): two independent {n // 2}-SLE runs at once, "
+              f"{min(pair):.3f} ms/step (slower of the two, fastest of {args.reps}), {n} SLEs "
+              f"alone {min(alone):.3f}: speed-up {res['speedup_ceiling']:.2f} if 2 ranks cost "
+              "no more than their halves\n")
         out["mpi_sizes"].append(res)
     out["mpi"] = out["mpi_sizes"][0]
     # warm start: the 3-SLE scene for one step; the first run fills an empty cache (cold)

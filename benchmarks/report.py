@@ -103,13 +103,14 @@ def main():
                  f"serial {m['max_position_diff']:.1e} m.")
     L += ["", "The ceiling on this machine: two independent serial runs of the half-size "
           "array at the same time (one per core; the slower run, fastest of "
-          f"{sc['mpi']['reps']}) are what 2 ranks would take if splitting the array cost "
-          "nothing:", ""]
+          f"{sc['mpi']['reps']}; {sc['mpi'].get('ceiling_steps', 0)} steps, so that the loops "
+          "overlap) are what 2 ranks would take if splitting the array cost nothing, against "
+          "the whole array alone over as many steps:", ""]
     for m in sc["mpi_sizes"]:
-        if "speedup_ceiling" in m:
+        if "alone_ms_per_step_min" in m:
             L.append(f"- {m['n'] // 2} SLEs twice at once: {m['pair_half_ms_per_step_min']:.3f} "
-                     f"ms/step, against {m['runs']['1']['ms_per_step_min']:.3f} for {m['n']} SLEs "
-                     f"on one rank: ceiling {m['speedup_ceiling']:.2f} (measured "
+                     f"ms/step, against {m['alone_ms_per_step_min']:.3f} for {m['n']} SLEs "
+                     f"alone: ceiling {m['speedup_ceiling']:.2f} (measured "
                      f"{m['speedup']:.2f}).")
     L += ["", "## Start-up", "",
           f"`ancf-ufl run` of the 3-SLE scene: {sc['time_to_first_step_warm']:.2f} s (median of "
@@ -149,8 +150,7 @@ def main():
                   f"gain {ph['1']['residual callback (all)'] / ph['2']['residual callback (all)']:.2f}x"
                   " (residual) and "
                   f"{ph['1']['Jacobian callback (all)'] / ph['2']['Jacobian callback (all)']:.2f}x "
-                  "(Jacobian): with the ceiling above, it is this code's parallel overhead, not "
-                  "the machine, that keeps the speed-up below 1.6.", ""]
+                  "(Jacobian).", ""]
     # the targets of issue 7, checked against the numbers above
     def run_of(**kw):
         for d in dep["runs"]:

@@ -345,3 +345,21 @@ def test_condensed_matrices_equal_serial_with_a_joint_on_the_cut():
     assert np.allclose(norms[0][:2], norms[1][:2], rtol=1e-12, atol=0)
     # the residual at rest is the drive (0.1 N) plus round-off of the internal forces
     assert abs(norms[0][2] - norms[1][2]) < 1e-8
+
+
+@pytest.mark.mpi
+def test_joint_gap_measures_a_violated_joint():
+    """The hinge gap is the largest distance between the nodes of one joint: exactly 5e-3
+    m after moving one node of one joint by (3e-3, 4e-3), on every rank (one reduction)."""
+    from dolfinx import fem
+
+    arr = ScissorArray(n=3, elements_per_bar=2)
+    m = arr.model
+    f = fem.Function(m.V)
+    f.x.array[:] = m.q0.x.array
+    assert m.joint_gap(f) < 1e-10  # the projected reference: round-off
+    bar, frac = m._joints[len(m._joints) // 2][1]
+    d = m._owned(m.dofs(bar, frac, "r"))
+    if len(d):
+        f.x.array[d] += [3e-3, 4e-3]
+    assert m.joint_gap(f) == pytest.approx(5e-3, rel=1e-8)
