@@ -252,6 +252,18 @@ class BeamModel:
             return out
         return self.comm.allreduce(out, op=MPI.SUM)
 
+    def values(self, nodes, kind="r", f=None) -> np.ndarray:
+        """(x, y) values of a nodal coordinate at several (bar, s/L) nodes, shape
+        (len(nodes), 2), on every rank: one reduction for all of them."""
+        f = self.q if f is None else f
+        arr = f.array_r if isinstance(f, PETSc.Vec) else f.x.array
+        out = np.zeros((len(nodes), 2))
+        for i, (bar, fraction) in enumerate(nodes):
+            d = self._owned(self.dofs(bar, fraction, kind))
+            if len(d) == 2:
+                out[i] = arr[d]
+        return out if self.comm.size == 1 else self.comm.allreduce(out, op=MPI.SUM)
+
     def joint_gap(self, f=None) -> float:
         """Largest distance between the nodes of one pin joint in f (0 up to round-off).
 

@@ -130,7 +130,7 @@ class ScissorArray:
 
     def deploy_angle(self, f=None) -> float:
         """theta from the chord a1 -> b2 of the first bar (rad)."""
-        a1, b2 = self.position("a1", f), self.position("b2", f)
+        a1, b2 = self.model.values([self.node("a1"), self.node("b2")], "r", f)
         return math.atan2(a1[1] - b2[1], b2[0] - a1[0])
 
     def hinge_gap(self, f=None) -> float:
