@@ -104,7 +104,7 @@ def phases_by_ranks(n, steps):
     out = {}
     for ranks in (1, 2):
         best = None
-        for _ in range(3):  # the fastest of 3 (shared machine)
+        for _ in range(5):  # the fastest of 5 (shared machine)
             p = subprocess.run(["mpirun", "-n", str(ranks), sys.executable, __file__, "--phases",
                                 str(n), "--steps", str(steps)], env=env, capture_output=True,
                                text=True, check=True)
@@ -131,7 +131,7 @@ def main(argv=None):
               f"({res['newton_iterations'] / res['steps']:.2f} Newton iterations per step)",
               ["part", "ms/step"], [[k, v] for k, v in per.items()], ["42s", "12.3f"])
     ph = phases_by_ranks(100, args.steps)
-    table(f"100-SLE array, defaults, ms per step on 1 and 2 ranks (slower rank, fastest of 3 runs)",
+    table(f"100-SLE array, defaults, ms per step on 1 and 2 ranks (slower rank, fastest of 5 runs)",
           ["part", "1 rank", "2 ranks"], [[k, ph[1].get(k, 0.0), ph[2].get(k, 0.0)] for k in ph[2]],
           ["42s", "12.3f", "12.3f"])
     out["mpi_phases"] = ph

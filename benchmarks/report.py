@@ -138,7 +138,7 @@ def main():
         L += ["", "At 100 SLEs the condensed Jacobian assembly (dolfinx_mpc) and the LU take the "
               "time in equal parts; modified Newton skips most of both.", ""]
         if ph:
-            L += ["### 100 SLEs on 1 and 2 ranks, the defaults (slower rank, fastest of 3 runs)", "",
+            L += ["### 100 SLEs on 1 and 2 ranks, the defaults (slower rank, fastest of 5 runs)", "",
                   "| part | 1 rank (ms/step) | 2 ranks (ms/step) |", "|---|---|---|"]
             for part in ph["2"]:
                 L.append(f"| {part} | {ph['1'].get(part, 0):.3f} | {ph['2'].get(part, 0):.3f} |")
