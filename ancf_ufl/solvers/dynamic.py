@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
 from petsc4py import PETSc
 
 from .static import ConvergenceError, create_snes, set_default_options
@@ -256,7 +255,9 @@ class GeneralizedAlpha:
         self.snes.solve(None, self.x)
         reason = self.snes.getConvergedReason()
         its = self.snes.getIterationNumber()
-        if (reason <= 0 or not np.isfinite(self.x.norm())) and self._auto_lag:
+        # a NaN or Inf in x makes F(x) non-finite, which SNES reports as a divergence: no
+        # separate norm (a reduction per step) is needed to catch it
+        if reason <= 0 and self._auto_lag:
             # retry the step with full Newton from the same predictor
             self.retries += 1
             self.x.waxpy(b * h * h, self.a, self.pred)
@@ -267,7 +268,7 @@ class GeneralizedAlpha:
             reason = self.snes.getConvergedReason()
             its += self.snes.getIterationNumber()
         self.wall_time_solve += time.perf_counter() - t0
-        if reason <= 0 or not np.isfinite(self.x.norm()):
+        if reason <= 0:
             raise ConvergenceError(
                 f"time step failed at t = {self.t:.6g} s (to {self.t + h:.6g} s), SNES reason "
                 f"{reason}: try a smaller dt, rho_inf < 1, or -{PREFIX}snes_linesearch_type bt",

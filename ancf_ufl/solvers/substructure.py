@@ -175,20 +175,20 @@ class SubstructureLU:
             self.ksp.setFromOptions()  # e.g. -ancf_dyn_sub_pc_factor_mat_ordering_type
             self.b = PETSc.Vec().createSeq(nloc, comm=PETSc.COMM_SELF)
             self.y = self.b.duplicate()
+        self.comm = comm
+        if comm.size > 1:
+            if self._pattern != P.handle:  # a new matrix (petsc4py wraps the same one anew)
+                self._interface(P, comm)
+                if self.k:
+                    self._fixed_U(comm)
+                self._pattern = P.handle
+            if self.k:  # the coupling blocks first: the ranks meet right after assembly,
+                self._fill_U(P, comm)  # then factorise at their own pace
         self.ksp.setOperators(D)
         self.ksp.setUp()  # numeric factorisation (the symbolic one is kept)
         self.F = self.ksp.getPC().getFactorMatrix()
-        self.comm = comm
-        if comm.size == 1:
+        if comm.size == 1 or self.k == 0:
             return
-        if self._pattern != P.handle:  # a new matrix (petsc4py wraps the same one anew)
-            self._interface(P, comm)
-            if self.k:
-                self._fixed_U(comm)
-            self._pattern = P.handle
-        if self.k == 0:
-            return
-        self._fill_U(P, comm)
         self.F.matSolve(self.Umat, self.X)
         self.W = self.X.getDenseArray()  # D_p^-1 U_p
         Kp = self.Ur.T @ self.W[self.urows]  # U[:, a]^T W[:, b], a, b among this rank's columns
