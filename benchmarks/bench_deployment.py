@@ -11,7 +11,7 @@ is run --reps times and the fastest run counts (timings vary up to 2x here). Pri
 table per structure, the settings on the error-cost front, and writes
 benchmarks/results/deployment.json and benchmarks/results/front.png.
 
-Run:  scripts/inenv python3 benchmarks/bench_deployment.py [--t-end 11.0] [--quick] [--reps 2]
+Run:  scripts/inenv python3 benchmarks/bench_deployment.py [--t-end 11.0] [--quick] [--reps 3]
 """
 
 import argparse
@@ -133,7 +133,7 @@ def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--t-end", type=float, default=11.0)
     p.add_argument("--quick", action="store_true", help="fewer settings (for a smoke test)")
-    p.add_argument("--reps", type=int, default=2,
+    p.add_argument("--reps", type=int, default=3,
                    help="runs of each setting; the fastest counts (shared machines vary 2x)")
     args = p.parse_args(argv)
     t_end = args.t_end

@@ -146,8 +146,9 @@ def main():
                     - ph[r]["Jacobian callback (all)"] for r in ("1", "2")}
             L += ["", "The rest of the time loop (the linear solves, on 2 ranks the substructuring "
                   f"LU, and SNES's own vector work and reductions): {rest['1']:.3f} ms per step on "
-                  f"1 rank, {rest['2']:.3f} on 2. This part does not gain, while the callbacks "
-                  f"gain {ph['1']['residual callback (all)'] / ph['2']['residual callback (all)']:.2f}x"
+                  f"1 rank, {rest['2']:.3f} on 2: it gains {rest['1'] / rest['2']:.2f}x, while "
+                  "the callbacks gain "
+                  f"{ph['1']['residual callback (all)'] / ph['2']['residual callback (all)']:.2f}x"
                   " (residual) and "
                   f"{ph['1']['Jacobian callback (all)'] / ph['2']['Jacobian callback (all)']:.2f}x "
                   "(Jacobian).", ""]
