@@ -243,25 +243,30 @@ class BeamModel:
     def value(self, bar, fraction, kind="r", f=None) -> np.ndarray:
         """The (x, y) value of a nodal coordinate of f (a Function or a PETSc Vec of the
         unknowns; default q), on every rank."""
-        f = self.q if f is None else f
-        d = self._owned(self.dofs(bar, fraction, kind))
-        out = np.zeros(2)
-        if len(d) == 2:
-            out[:] = f.array_r[d] if isinstance(f, PETSc.Vec) else f.x.array[d]
-        if self.comm.size == 1:
-            return out
-        return self.comm.allreduce(out, op=MPI.SUM)
+        return self.values([(bar, fraction)], kind, f)[0]
 
     def values(self, nodes, kind="r", f=None) -> np.ndarray:
         """(x, y) values of a nodal coordinate at several (bar, s/L) nodes, shape
         (len(nodes), 2), on every rank: one reduction for all of them."""
-        f = self.q if f is None else f
-        arr = f.array_r if isinstance(f, PETSc.Vec) else f.x.array
-        out = np.zeros((len(nodes), 2))
+        return self._gather(len(nodes), self._node_index(nodes, kind), f)
+
+    def _node_index(self, nodes, kind):
+        """(positions in ``nodes``, their two local DOFs) of the nodes owned here."""
+        rows, cols = [], []
         for i, (bar, fraction) in enumerate(nodes):
             d = self._owned(self.dofs(bar, fraction, kind))
             if len(d) == 2:
-                out[i] = arr[d]
+                rows.append(i)
+                cols.append(d)
+        return np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64).reshape(-1, 2)
+
+    def _gather(self, n, index, f=None) -> np.ndarray:
+        """The (n, 2) values of f at a :meth:`_node_index`, summed over the ranks."""
+        f = self.q if f is None else f
+        arr = f.array_r if isinstance(f, PETSc.Vec) else f.x.array
+        rows, cols = index
+        out = np.zeros((n, 2))
+        out[rows] = arr[cols]
         return out if self.comm.size == 1 else self.comm.allreduce(out, op=MPI.SUM)
 
     def joint_gap(self, f=None) -> float:
@@ -275,23 +280,11 @@ class BeamModel:
             for js in self._joints:
                 first += [len(nodes)] * len(js)
                 nodes += list(js)
-            rows, cols = [], []
-            for i, (b, fr) in enumerate(nodes):
-                d = self._owned(self.dofs(b, fr, "r"))
-                if len(d) == 2:
-                    rows.append(i)
-                    cols.append(d)
-            self._gap_index = (len(nodes), np.array(rows, dtype=np.int64),
-                               np.array(cols, dtype=np.int64).reshape(-1, 2), np.array(first))
-        n, rows, cols, first = self._gap_index
+            self._gap_index = (len(nodes), self._node_index(nodes, "r"), np.array(first))
+        n, index, first = self._gap_index
         if n == 0:
             return 0.0
-        f = self.q if f is None else f
-        arr = f.array_r if isinstance(f, PETSc.Vec) else f.x.array
-        p = np.zeros((n, 2))
-        p[rows] = arr[cols]
-        if self.comm.size > 1:
-            p = self.comm.allreduce(p, op=MPI.SUM)
+        p = self._gather(n, index, f)
         return float(np.linalg.norm(p - p[first], axis=1).max())
 
     # -- reference configuration -------------------------------------------
