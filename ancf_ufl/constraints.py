@@ -157,8 +157,8 @@ def build_constraint(model, joints, coupled):
 
     Rows are collected as slave -> masters in global indices, masters that
     are themselves slaves (a joined end of a classical bar) are substituted,
-    and each rank adds the rows of the slaves it owns or has as ghosts. Returns (mpc, number of
-    slave coordinates in the whole model).
+    and each rank adds the rows of the slaves it owns or has as ghosts. Returns (mpc,
+    number of slave coordinates in the whole model).
     """
     import dolfinx_mpc
 

@@ -16,10 +16,11 @@ The Jacobian is shift M + K(q_{n+1-alpha_f}), shift = (1-alpha_m)/((1-alpha_f) b
 ``ufl.derivative``. For beam models the inertia is inside the forms: the stage
 acceleration is shift q_alpha + g with g fixed within a step, so the residual form
 integrates f_int + M (shift q + g) in one pass and the tangent is K + shift M
-(``BeamModel.dynamic_forms``); no mass-matrix product or matrix sum per iteration. PETSc's alpha2 TS integrates the same scheme; this loop is
-written out so that the initial acceleration is the consistent one
-(M a_0 = f_ext(0) - f_int(q_0)), the output times are exact, and constraints
-(Dirichlet rows, later multipoint constraints) enter in one place.
+(``BeamModel.dynamic_forms``); no mass-matrix product or matrix sum per iteration.
+PETSc's alpha2 TS integrates the same scheme; this loop is written out so that the
+initial acceleration is the consistent one (M a_0 = f_ext(0) - f_int(q_0)), the output
+times are exact, and constraints (Dirichlet rows, multipoint constraints) enter in one
+place.
 
 Options (prefix ``ancf_dyn_``): ``-ancf_dyn_rho_inf`` (default 0.9 unless given
 in Python), every ``-ancf_dyn_snes_*`` / ``-ancf_dyn_ksp_*`` / ``-ancf_dyn_pc_*``
@@ -83,10 +84,10 @@ class GeneralizedAlpha:
     constrained DOFs zero), optionally ``inertia_in_forms`` with ``set_inertia(c, g)``
     (its residual then includes M (c q + g) and its tangent c M: no product with
     ``mass`` per residual), ``has_drives`` and ``set_drive_rates(v, a, t, h)``
-    (prescribed motions' velocity and acceleration), ``residual(q, t, b)`` (f_int - f_ext into b, constrained rows
-    untouched), ``tangent(q, t, A)`` (K into A, identity on constrained
-    rows), ``constrain(x, t, b)`` (b = x - g(t) on constrained rows),
-    ``set_constrained(x, t)`` and ``create_vector()``.
+    (prescribed motions' velocity and acceleration), ``residual(q, t, b)``
+    (f_int - f_ext into b, constrained rows untouched), ``tangent(q, t, A)`` (K into A,
+    identity on constrained rows), ``constrain(x, t, b)`` (b = x - g(t) on constrained
+    rows), ``set_constrained(x, t)`` and ``create_vector()``.
     """
 
     def __init__(self, problem, dt: float, rho_inf: float | None = None, prefix=PREFIX):
@@ -191,7 +192,8 @@ class GeneralizedAlpha:
 
     # -- one step ----------------------------------------------------------
     def _stage(self, x):
-        """q_alpha = (1-af) x + af q_n; a_{n+1} from Newmark (into tmp)."""
+        """q_alpha = (1-af) x + af q_n; without the inertia in the problem's forms also
+        a_{n+1} from Newmark (into tmp)."""
         h, b = self.dt, self.beta
         self.qa.axpby(1 - self.af, 0.0, x)
         self.qa.axpy(self.af, self.q)
@@ -449,7 +451,8 @@ class BeamProblem:
         self.model.enforce(x, t)
 
     def complete(self, y):
-        """Slaves of a rate vector (v, a) from its masters (pin constraints are homogeneous)."""
+        """Slaves of a rate vector (v, a) from its masters and, for affine rows, from its
+        own entries at the fixed DOFs (the drives' velocities or accelerations)."""
         self.model.enforce(y, values=False)
 
     def set_inertia(self, c, g):
