@@ -1,11 +1,22 @@
 """Shared helpers of the benchmarks: timing, tables, JSON next to the scripts."""
 
 import json
+import os
 import resource
 import sys
 from pathlib import Path
 
 OUT = Path(__file__).resolve().parent / "results"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_env(**extra):
+    """The environment of a benchmark's subprocess: this one, with the checkout first on
+    PYTHONPATH (so that ``python3 -m ancf_ufl`` runs this code) and ``extra`` set."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(extra)
+    return env
 
 
 def table(title, header, rows, fmt):

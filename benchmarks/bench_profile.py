@@ -15,7 +15,6 @@ Run:  scripts/inenv python3 benchmarks/bench_profile.py [--steps 200]
 import argparse
 import cProfile
 import json
-import os
 import pstats
 import subprocess
 import sys
@@ -23,7 +22,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import save, table  # noqa: E402
+from _common import run_env, save, table  # noqa: E402
 
 PARTS = {
     "set_state (copy, MPC back-substitution)": ("model.py", "set_state"),
@@ -99,8 +98,7 @@ def phases(n, steps):
 
 
 def phases_by_ranks(n, steps):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
+    env = run_env()
     out = {}
     for ranks in (1, 2):
         best = None

@@ -16,7 +16,6 @@ Run:  scripts/inenv python3 benchmarks/bench_scaling.py [--steps 200] [--sizes 3
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -28,7 +27,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from _common import peak_rss_mb, save, table  # noqa: E402
+from _common import peak_rss_mb, run_env, save, table  # noqa: E402
 
 
 def one_size(n, steps):
@@ -68,12 +67,14 @@ def scene(n, t_end):
     return f
 
 
+def run_cmd(scene_file, out, extra=()):
+    return [sys.executable, "-m", "ancf_ufl", "run", str(scene_file), "-o", str(out), "-q", *extra]
+
+
 def ancf_run(ranks, scene_file, out, extra=(), cache=None):
-    env = dict(os.environ)
-    if cache is not None:  # the FFCx/dolfinx JIT cache lives in $XDG_CACHE_HOME/fenics
-        env["XDG_CACHE_HOME"] = str(cache)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    cmd = [sys.executable, "-m", "ancf_ufl", "run", str(scene_file), "-o", str(out), "-q", *extra]
+    # the FFCx/dolfinx JIT cache lives in $XDG_CACHE_HOME/fenics
+    env = run_env() if cache is None else run_env(XDG_CACHE_HOME=str(cache))
+    cmd = run_cmd(scene_file, out, extra)
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks), *cmd]
     t0 = time.perf_counter()
@@ -88,14 +89,10 @@ def ancf_run_pair(scene_file, out, extra=()):
     """Two independent serial runs of one scene at the same time (one per core): the
     speed of a rank's share of the work with no coupling, on this machine. Returns the
     slower run's ms per step."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    procs = []
-    for i in range(2):
-        cmd = [sys.executable, "-m", "ancf_ufl", "run", str(scene_file), "-o", str(out / str(i)),
-               "-q", *extra]
-        procs.append(subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.PIPE, text=True))
+    env = run_env()
+    procs = [subprocess.Popen(run_cmd(scene_file, out / str(i), extra), env=env, cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+             for i in range(2)]
     ms = []
     for i, p in enumerate(procs):
         _, err = p.communicate()
