@@ -267,7 +267,11 @@ class BeamModel:
         rows, cols = index
         out = np.zeros((n, 2))
         out[rows] = arr[cols]
-        return out if self.comm.size == 1 else self.comm.allreduce(out, op=MPI.SUM)
+        if self.comm.size == 1:
+            return out
+        red = np.empty_like(out)
+        self.comm.Allreduce(out, red, op=MPI.SUM)  # on the buffer: no pickling per call
+        return red
 
     def joint_gap(self, f=None) -> float:
         """Largest distance between the nodes of one pin joint in f (0 up to round-off).

@@ -269,8 +269,8 @@ class Simulation:
                 progress(ga.t, ga.steps)
             if checkpoint_every and ga.steps % checkpoint_every == 0:
                 results.checkpoint(ga)
-            if not math.isfinite(ga.q.norm()):
-                return f"NaN/Inf in the state at step {ga.steps}, t = {ga.t:.6g} s"
+            # no NaN check here (a reduction per step): a NaN or Inf in the state makes the
+            # next residual non-finite, which SNES reports as a divergence (ConvergenceError)
             if th_f is not None and self.array is not None and \
                     self.array.deploy_angle(ga.q) <= th_f:
                 return "theta_final"
@@ -280,7 +280,7 @@ class Simulation:
 
         self.time_to_first_step = time.perf_counter() - ancf_ufl.T_IMPORT
         reason = march(ga, t_end, times, record, after_step)
-        status = "incomplete" if reason.startswith(("diverged", "NaN")) else "complete"
+        status = "incomplete" if reason.startswith("diverged") else "complete"
         results.checkpoint(ga, final=True)
         m.set_state(ga.q)
         final = self._row(ga.t, ga.q, ga.v, ga.a, problem.energies(ga.q, ga.v))

@@ -87,7 +87,8 @@ class GeneralizedAlpha:
     (prescribed motions' velocity and acceleration), ``residual(q, t, b)``
     (f_int - f_ext into b, constrained rows untouched), ``tangent(q, t, A)`` (K into A,
     identity on constrained rows), ``constrain(x, t, b)`` (b = x - g(t) on constrained
-    rows), ``set_constrained(x, t)`` and ``create_vector()``.
+    rows), ``set_constrained(x, t)``, optionally ``set_dirichlet(x, t)`` (the
+    prescribed values only, for the Newton iterate) and ``create_vector()``.
     """
 
     def __init__(self, problem, dt: float, rho_inf: float | None = None, prefix=PREFIX):
@@ -115,6 +116,9 @@ class GeneralizedAlpha:
         self._forms = bool(getattr(p, "inertia_in_forms", False))
         self._drives = bool(getattr(p, "has_drives", False))
         self.g = p.create_vector() if self._forms else None
+        # the Newton iterate needs its prescribed values only: the residual completes its
+        # slaves itself (no exchange here); the converged state is completed after
+        self._set_iterate = getattr(p, "set_dirichlet", p.set_constrained)
         self.snes = create_snes(p.comm, prefix, self, self.b, self.J)
         # adaptive steps (run() and march()): -ancf_dyn_adapt_tol = allowed local error (m)
         tol = opts.getReal(prefix + "adapt_tol", 0.0)
@@ -250,7 +254,7 @@ class GeneralizedAlpha:
         self.pred.waxpy(h, self.v, self.q)
         self.pred.axpy(h * h * (0.5 - b), self.a)
         self.x.waxpy(b * h * h, self.a, self.pred)
-        self.p.set_constrained(self.x, self.t + h)
+        self._set_iterate(self.x, self.t + h)
         if self._forms:
             self._set_inertia()
         t0 = time.perf_counter()
@@ -263,7 +267,7 @@ class GeneralizedAlpha:
             # retry the step with full Newton from the same predictor
             self.retries += 1
             self.x.waxpy(b * h * h, self.a, self.pred)
-            self.p.set_constrained(self.x, self.t + h)
+            self._set_iterate(self.x, self.t + h)
             self._set_lag(1)
             self.snes.solve(None, self.x)
             self._set_lag(LAG)
@@ -449,6 +453,13 @@ class BeamProblem:
     def set_constrained(self, x, t):
         """Dirichlet values at t and slaves from masters."""
         self.model.enforce(x, t)
+
+    def set_dirichlet(self, x, t):
+        """Dirichlet values at t only (slaves and ghosts as they are): enough for the
+        Newton iterate, whose residual back-substitutes the slaves itself."""
+        self.model.update_drives(t)
+        self._fp.set_bc(x, self.model.bcs)
+        x.stateIncrease()  # on every rank, written on some
 
     def complete(self, y):
         """Slaves of a rate vector (v, a) from its masters and, for affine rows, from its
