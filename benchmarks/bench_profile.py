@@ -67,32 +67,67 @@ PHASES = {  # label: (module, class, method)
 }
 
 
-def phases(n, steps):
-    """ms per step in each phase (this rank) with the default solver; JSON on rank 0."""
+# the points where the ranks exchange data (each one a wait for the slower rank), counted
+# per step of the deployment: PETSc's by its event log, the others by wrapping the callers
+EXCHANGES = {  # label: (how counted, what, calls -> exchanges)
+    "norms (SNES)": ("petsc", "VecNorm", 1),
+    "ghost updates of PETSc vectors": ("petsc", "VecScatterBegin", 1),
+    "ghost updates of dolfinx vectors": ("wrap", ("dolfinx.la", "Vector", "scatter_forward"), 1),
+    "substructuring LU solve": ("wrap", ("ancf_ufl.solvers.substructure", "SubstructureLU",
+                                         "apply"), 1),
+    "substructuring LU set-up": ("wrap", ("ancf_ufl.solvers.substructure", "SubstructureLU",
+                                          "setUp"), 2),
+    "point values (deploy angle)": ("wrap", ("ancf_ufl.model", "BeamModel", "_gather"), 1),
+}
+
+
+def _wrap(mod, cls, meth, before=None, after=None):
     import importlib
 
+    c = getattr(importlib.import_module(mod), cls)
+    f = getattr(c, meth)
+
+    def wrapped(*a, **k):
+        t0 = time.perf_counter()
+        if before:
+            before()
+        try:
+            return f(*a, **k)
+        finally:
+            if after:
+                after(time.perf_counter() - t0)
+    setattr(c, meth, wrapped)
+
+
+def phases(n, steps):
+    """ms per step in each phase (this rank) with the default solver, and the exchanges
+    per step; JSON on rank 0."""
     from mpi4py import MPI
+    from petsc4py import PETSc
 
     from ancf_ufl.structures import ScissorArray, deploy
 
     acc = {k: 0.0 for k in PHASES}
-    for label, (mod, cls, meth) in PHASES.items():
-        c = getattr(importlib.import_module(mod), cls)
-        f = getattr(c, meth)
-
-        def timed(*a, _f=f, _l=label, **k):
-            t0 = time.perf_counter()
-            try:
-                return _f(*a, **k)
-            finally:
-                acc[_l] += time.perf_counter() - t0
-        setattr(c, meth, timed)
+    for label, where in PHASES.items():
+        _wrap(*where, after=lambda dt, _l=label: acc.__setitem__(_l, acc[_l] + dt))
+    calls = {k: 0 for k in EXCHANGES}
+    for label, (how, what, _) in EXCHANGES.items():
+        if how == "wrap":
+            _wrap(*what, before=lambda _l=label: calls.__setitem__(_l, calls[_l] + 1))
+    PETSc.Log.begin()
+    events = {k: PETSc.Log.Event(w) for k, (how, w, _) in EXCHANGES.items() if how == "petsc"}
     arr = ScissorArray(n=n, elements_per_bar=2)
     arr.drive_force(-0.1)
+    base = {k: e.getPerfInfo()["count"] for k, e in events.items()}
+    calls = {k: 0 for k in calls}
     res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
+    for k, e in events.items():
+        calls[k] = e.getPerfInfo()["count"] - base[k]
     per = {k: 1e3 * v / res["steps"] for k, v in acc.items()}
     per["time loop"] = 1e3 * res["wall_time_solve"] / res["steps"]
     per = {k: max(MPI.COMM_WORLD.allgather(v)) for k, v in per.items()}  # the slower rank
+    if MPI.COMM_WORLD.size > 1:  # exchanges only happen on several ranks
+        per["exchanges"] = {k: calls[k] * EXCHANGES[k][2] / res["steps"] for k in calls}
     if MPI.COMM_WORLD.rank == 0:
         print("PHASES " + json.dumps(per))
 
@@ -129,9 +164,14 @@ def main(argv=None):
               f"({res['newton_iterations'] / res['steps']:.2f} Newton iterations per step)",
               ["part", "ms/step"], [[k, v] for k, v in per.items()], ["42s", "12.3f"])
     ph = phases_by_ranks(100, args.steps)
+    ex = ph[2].pop("exchanges")
     table(f"100-SLE array, defaults, ms per step on 1 and 2 ranks (slower rank, fastest of 5 runs)",
           ["part", "1 rank", "2 ranks"], [[k, ph[1].get(k, 0.0), ph[2].get(k, 0.0)] for k in ph[2]],
           ["42s", "12.3f", "12.3f"])
+    ex["all"] = sum(ex.values())
+    table("100-SLE array on 2 ranks: exchanges between the ranks per step (the whole loop)",
+          ["exchange", "per step"], [[k, v] for k, v in ex.items()], ["42s", "12.2f"])
+    out["mpi_exchanges"] = ex
     out["mpi_phases"] = ph
     save("profile", out)
 

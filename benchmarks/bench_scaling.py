@@ -6,7 +6,9 @@ iterations per step, peak memory (this process); a short force-driven deployment
 (through the ancf-ufl command; 2 ranks with the default substructuring LU and with MUMPS),
 each --reps times, with the speed-up of the fastest runs and the largest position
 difference; and the ceiling: two independent serial runs of the n/2 array at the same
-time (what 2 ranks would take if splitting cost nothing, on this machine). Also the time before the first step of `ancf-ufl run` on the 3-SLE scene
+time (what 2 ranks would take if splitting cost nothing, on this machine), and what
+synchronising the two ranks costs on this machine by itself (a fixed work in grains of
+30 us to 1 ms, with and without an Allreduce after each grain). Also the time before the first step of `ancf-ufl run` on the 3-SLE scene
 with a warm FFCx cache (median of the runs) and with an empty one.
 Writes benchmarks/results/scaling.json.
 
@@ -103,13 +105,65 @@ def ancf_run_pair(scene_file, out, extra=()):
     return max(ms)
 
 
+GRAINS_US = (30, 100, 300, 1000)
+
+
+def sync_grains(reps=6, seconds=0.5):
+    """Run under mpirun -n 2: the same fixed work per rank, in grains of GRAINS_US, once
+    with an MPI_Allreduce of one number after each grain and once without. The ratio of
+    the times (the slower rank each) is what synchronising at that grain costs on this
+    machine by itself: the ranks' speeds vary from moment to moment, and at every exchange
+    the faster one waits. No model, no solver: an upper bound for any synchronised code."""
+    from mpi4py import MPI
+
+    c = MPI.COMM_WORLD
+    x = np.random.default_rng(0).random(5000)
+    one, red = np.zeros(1), np.zeros(1)
+
+    def grain(k):
+        for _ in range(k):
+            x.sum()
+    t0 = time.perf_counter()
+    grain(2000)
+    per = c.allreduce((time.perf_counter() - t0) / 2000, op=MPI.MIN)
+    out = []
+    for g in GRAINS_US:
+        k = max(1, int(g * 1e-6 / per))
+        n = max(10, int(seconds / (k * per)))
+        ratios = []
+        for _ in range(reps):
+            t = {}
+            for mode in ("sync", "free"):
+                c.Barrier()
+                t0 = time.perf_counter()
+                for _ in range(n):
+                    grain(k)
+                    if mode == "sync":
+                        c.Allreduce(one, red)
+                t[mode] = c.allreduce(time.perf_counter() - t0, op=MPI.MAX)
+            ratios.append(t["sync"] / t["free"])
+        out.append({"grain_us": g, "ratio_median": float(np.median(ratios)), "ratios": ratios})
+    if c.rank == 0:
+        print("SYNC " + json.dumps(out))
+
+
+def sync_penalty():
+    p = subprocess.run(["mpirun", "-n", "2", sys.executable, __file__, "--sync"], env=run_env(),
+                       capture_output=True, text=True, check=True)
+    line = next(ln for ln in p.stdout.splitlines() if ln.startswith("SYNC "))
+    return json.loads(line[5:])
+
+
 def main(argv=None):
     p = argparse.ArgumentParser()
+    p.add_argument("--sync", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--sizes", default="3,10,30,100,300")
     p.add_argument("--mpi-sizes", default="100,300")
     p.add_argument("--reps", type=int, default=5)
     args = p.parse_args(argv)
+    if args.sync:
+        return sync_grains()
     rows = [one_size(int(n), args.steps) for n in args.sizes.split(",")]
     table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3",
           ["n", "DOFs", "setup s", "ms/step", "ms/step all", "Newton/step", "ms/step lag",
@@ -175,6 +229,12 @@ def main(argv=None):
               "no more than their halves\n")
         out["mpi_sizes"].append(res)
     out["mpi"] = out["mpi_sizes"][0]
+    # what synchronising costs on this machine by itself (no model): see sync_grains
+    sp = sync_penalty()
+    table("2 ranks, the same work with an Allreduce after each grain / without (median of 6)",
+          ["grain (us)", "time ratio"], [[r["grain_us"], r["ratio_median"]] for r in sp],
+          ["12d", "12.2f"])
+    out["sync_penalty"] = sp
     # warm start: the 3-SLE scene for one step; the first run fills an empty cache (cold)
     one = scene(3, 1e-3)
     cold_cache = tmp / "cold-cache"
