@@ -410,10 +410,16 @@ class BeamProblem:
         # integrator sets the stage acceleration c q + g once per step (set_inertia)
         self.inertia_in_forms = True
         self._c, self._g, self._residual, self._tangent = model.dynamic_forms()
-        self.mass_full = fem_petsc.assemble_matrix(model.mass)
-        self.mass_full.assemble()
-        self._tmp = fem_petsc.create_vector(model.V)
         self._vfull = fem.Function(model.V)
+
+    @property
+    def mass_full(self):
+        """The unconstrained mass matrix M (Eq. 25), for the kinetic energy only: built on
+        first use (a run without energy output needs it once, at its end)."""
+        if not hasattr(self, "_mass_full"):
+            self._mass_full = self.model.mass_matrix()
+            self._tmp = self._mass_full.createVecLeft()
+        return self._mass_full
 
     @property
     def mass(self):
@@ -498,7 +504,8 @@ class BeamProblem:
         with v.localForm() as vl:
             self._vfull.x.array[:n] = vl.array[:n]
         self._vfull.x.scatter_forward()
-        self.mass_full.mult(self._vfull.x.petsc_vec, self._tmp)
+        M = self.mass_full
+        M.mult(self._vfull.x.petsc_vec, self._tmp)
         T = 0.5 * self._tmp.dot(self._vfull.x.petsc_vec)
         m.set_state(q)
         U = self.comm.allreduce(fem.assemble_scalar(m.energy), op=MPI.SUM)
