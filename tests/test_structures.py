@@ -262,15 +262,22 @@ def test_coordinate_partitioner_cuts_the_array_across_its_length():
 
 
 @pytest.mark.mpi
-def test_substructure_lu_solves_the_jacobian_exactly():
+@pytest.mark.parametrize("in_c", [True, False], ids=["C", "NumPy"])
+def test_substructure_lu_solves_the_jacobian_exactly(in_c, monkeypatch):
     """The default parallel solve of the dynamic solver (Woodbury over the cut joints)
     against PETSc's LU (MUMPS on 2 ranks) on the generalized-alpha Jacobian of a
-    10-SLE array; on 2 ranks the cut leaves 8 coupling columns."""
+    10-SLE array; on 2 ranks the cut leaves 8 coupling columns. Both ways of the solve:
+    the compiled one (solvers/native.py, the default) and the NumPy one (its fallback)."""
     from petsc4py import PETSc
 
+    from ancf_ufl.solvers import native
     from ancf_ufl.solvers.substructure import SubstructureLU
 
     comm = MPI.COMM_WORLD
+    if in_c:
+        assert native.load(comm) is not None  # the stack has a C compiler (FFCx needs one)
+    else:
+        monkeypatch.setattr(native, "_LIB", False)
     arr = ScissorArray(n=10, elements_per_bar=2, comm=comm)
     arr.drive_force(-0.1)
     m = arr.model
@@ -306,6 +313,7 @@ def test_substructure_lu_solves_the_jacobian_exactly():
     assert sol.norm() < 1e-12 * ref.norm()
     if comm.size <= 2:  # one rank: the plain LU; two: the joints of the cut SLE
         assert ctx.k == (0, 8)[comm.size - 1]
+    assert (ctx._c is not None) == in_c
     # a new Jacobian (other state): the set-up is redone, still exact
     x.scale(1.0 + 1e-3)
     ga._J(None, x, A, A)

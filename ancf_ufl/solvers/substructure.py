@@ -24,6 +24,10 @@ MUMPS spent 1.2 ms per solve on the 100-SLE array against 0.3 ms for the serial 
 (benchmarks/bench_scaling.py). On one rank it is the plain LU of the matrix. Not
 for the static solver: a rank's piece of an unsupported framework has a singular
 stiffness block.
+
+The solve and the small dense part of the set-up (U^T W, the exchange, C^-1) run as
+one C call each (:mod:`native`, compiled on first use), the NumPy code below being
+their reference and fallback.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
+
+from . import native
 
 
 class SubstructureLU:
@@ -40,6 +46,7 @@ class SubstructureLU:
         self.ksp = None
         self.k = 0
         self._pattern = None
+        self._c = None
 
     def _interface(self, P, comm):
         """The coupled pairs of ranks and the columns of U (fixed pattern): found once.
@@ -146,7 +153,7 @@ class SubstructureLU:
         for _, _, rows, _, _ in self._other_blocks:
             used[rows] = True  # the rows of B^T
         self.urows = np.flatnonzero(used)
-        self.Ur = self.U[self.urows]
+        self.Ur = np.ascontiguousarray(self.U[self.urows])
 
     def _fill_U(self, P, comm):
         """U_p from the current coupling blocks B: each hub reads its blocks, one
@@ -157,7 +164,7 @@ class SubstructureLU:
         for start, nb, rows, j, n in self._other_blocks:
             B = self._bbuf[start:start + nb].reshape(n, len(rows))  # rows of h x columns here
             self.U[np.ix_(rows, j)] = B.T
-        self.Ur = self.U[self.urows]
+        self.Ur[:] = self.U[self.urows]  # in place: the C solve keeps a pointer to it
         self.Umat.getDenseArray(readonly=False)[:] = self.U
         self.Umat.assemble()
 
@@ -179,6 +186,7 @@ class SubstructureLU:
         if comm.size > 1:
             if self._pattern != P.handle:  # a new matrix (petsc4py wraps the same one anew)
                 self._interface(P, comm)
+                self._c = None  # new buffers: the C calls' pointers are made anew
                 if self.k:
                     self._fixed_U(comm)
                 self._pattern = P.handle
@@ -188,9 +196,15 @@ class SubstructureLU:
         self.ksp.setUp()  # numeric factorisation (the symbolic one is kept)
         self.F = self.ksp.getPC().getFactorMatrix()
         if comm.size == 1 or self.k == 0:
+            self._native(comm, local_only=True)
             return
         self.F.matSolve(self.Umat, self.X)
         self.W = self.X.getDenseArray()  # D_p^-1 U_p
+        if self._native(comm):
+            err = self._c_setup()  # C^-1's rows of this rank's columns, in C (one call)
+            if err:
+                raise PETSc.Error(err)
+            return
         Kp = self.Ur.T @ self.W[self.urows]  # U[:, a]^T W[:, b], a, b among this rank's columns
         comm.Allgatherv(np.ascontiguousarray(Kp.ravel()),
                         [self.kbuf, self.kcounts, self.kdispls, MPI.DOUBLE])
@@ -198,7 +212,61 @@ class SubstructureLU:
         C.ravel()[self.c_index] += self.kbuf  # (V^T W)[i, j] = U[:, partner(i)]^T W[:, j]
         self.Cmine = np.linalg.inv(C)[self.mycols, :]
 
+    def _native(self, comm, local_only=False) -> bool:
+        """The solve (and the rest of the set-up) as one C call each (:mod:`native`),
+        their arguments (pointers to this object's buffers, updated in place) made once
+        per factor matrix and W; False where the C module cannot be had (then the NumPy
+        path runs)."""
+        mod = native.load(comm)
+        if mod is None:
+            self._c = None
+            return False
+        ffi, lib = mod
+        W = None if local_only else self.W.T  # column-major (PETSc dense) = W^T row-major
+        key = (self.F.handle, None if W is None else W.__array_interface__["data"][0])
+        if self._c is not None and self._c_key == key:
+            return True
+        F, bs, ys = self.F.handle, self.b.handle, self.y.handle
+        if local_only:
+            rest = (0, ffi.NULL, ffi.NULL, 0, ffi.NULL, ffi.NULL, ffi.NULL, ffi.NULL, 0,
+                    ffi.NULL, 0, ffi.NULL, 0, ffi.NULL)
+        else:
+            assert W.flags.c_contiguous
+            kp, k, nloc = len(self.mycols), self.k, W.shape[1]
+            self.CP = np.zeros((kp, k))  # w = CP tbuf (C^-1's rows, columns in gathered order)
+            keep = self._c_keep = dict(  # alive as long as the pointers
+                urows=self.urows.astype(np.intc), counts=self.counts.astype(np.intc),
+                displs=self.displs.astype(np.intc), kcounts=self.kcounts.astype(np.intc),
+                kdispls=self.kdispls.astype(np.intc), c_index=self.c_index.astype(np.intc),
+                mycols=self.mycols.astype(np.intc), vt=self.vt_index.astype(np.intc),
+                Kp=np.zeros(kp * kp), C=np.zeros(2 * k * k), W=W)
+
+            def ptr(a):
+                return ffi.cast("int *" if a.dtype == np.intc else "double *",
+                                ffi.from_buffer(a))
+            Ur = ptr(self.Ur)
+            rest = (len(self.urows), ptr(keep["urows"]), Ur, kp, ptr(self.t), ptr(self.tbuf),
+                    ptr(keep["counts"]), ptr(keep["displs"]), MPI._handleof(comm),
+                    ptr(self.CP), k, ptr(W), nloc, ptr(self.w))
+            setup_args = (len(self.urows), rest[1], Ur, kp, rest[11], nloc, ptr(keep["Kp"]),
+                          ptr(self.kbuf), ptr(keep["kcounts"]), ptr(keep["kdispls"]),
+                          rest[8], k, len(self.kbuf), ptr(keep["c_index"]),
+                          ptr(keep["mycols"]), ptr(keep["vt"]), ptr(keep["C"]), rest[9])
+            setup = lib.woodbury_setup
+            self._c_setup = lambda: setup(*setup_args)
+        fn = lib.woodbury_apply
+
+        def call(b, x):
+            err = fn(F, b.handle, x.handle, bs, ys, *rest)
+            if err:
+                raise PETSc.Error(err)
+        self._c, self._c_key = call, key
+        return True
+
     def apply(self, pc, b, x):
+        if self._c is not None:
+            self._c(b, x)
+            return
         self.b.setArray(b.getArray(readonly=True))
         xa = x.getArray()
         self.y.placeArray(xa)  # the local solve writes into x
@@ -209,7 +277,7 @@ class SubstructureLU:
             return
         np.dot(self.Ur.T, xa[self.urows], out=self.t)  # U_p^T y (U's nonzero rows)
         self.comm.Allgatherv(self.t, [self.tbuf, self.counts, self.displs, MPI.DOUBLE])
-        np.dot(self.Cmine, self.tbuf[self.vt_index], out=self.w)
+        np.dot(self.Cmine, self.tbuf[self.vt_index], out=self.w)  # = CP tbuf (the C path)
         np.dot(self.W, self.w, out=self.dx)
         xa -= self.dx
         x.stateIncrease()  # written through a NumPy view
