@@ -7,7 +7,8 @@ factorisation and solves, in C). Writes benchmarks/results/profile.json.
 
 Then the same parts with the defaults (modified Newton; on 2 ranks the substructuring
 LU) for the 100-SLE array on 1 and 2 ranks (mpirun), timed by wrapping the callbacks:
-where the 2-rank run does not gain.
+where the 2-rank run does not gain; the exchanges between the ranks per step; and the
+substructuring LU's solve in C against its NumPy fallback.
 
 Run:  scripts/inenv python3 benchmarks/bench_profile.py [--steps 200]
 """
@@ -132,6 +133,51 @@ def phases(n, steps):
         print("PHASES " + json.dumps(per))
 
 
+def solve_c_vs_numpy(n, solves):
+    """Run under mpirun -n 2: the substructuring LU's solve as one C call (the default)
+    and in NumPy (its fallback), alternately on the same Jacobian, each after a
+    residual evaluation as in Newton's iterations (which leaves the caches as they are
+    in the time loop); us per solve, the slower rank."""
+    from mpi4py import MPI
+
+    from ancf_ufl.solvers.dynamic import BeamProblem, GeneralizedAlpha
+    from ancf_ufl.structures import ScissorArray
+
+    comm = MPI.COMM_WORLD
+    arr = ScissorArray(n=n, elements_per_bar=2)
+    arr.drive_force(-0.1)
+    m = arr.model
+    ga = GeneralizedAlpha(BeamProblem(m), 1e-3)
+    x, F, y = m.create_vector(), m.create_vector(), m.create_vector()
+    m.get_state(x)
+    ga._J(None, x, ga.J, ga.J)
+    ksp = ga.snes.getKSP()
+    ksp.setOperators(ga.J)
+    ksp.setUp()
+    ctx = ksp.getPC().getPythonContext()
+    c_solve = ctx._c
+    ctx.Cmine = ctx.CP[:, ctx.vt_index]  # what the NumPy set-up would have made
+    t = {"C": 0.0, "NumPy": 0.0}
+    for i in range(2 * solves):
+        ga._F(None, x, F)
+        kind = ("C", "NumPy")[i % 2]
+        ctx._c = c_solve if kind == "C" else None
+        comm.Barrier()
+        t0 = time.perf_counter()
+        ksp.solve(F, y)
+        t[kind] += time.perf_counter() - t0
+    out = {k: max(comm.allgather(1e6 * v / solves)) for k, v in t.items()}
+    if comm.rank == 0:
+        print("SOLVE " + json.dumps(out))
+
+
+def solve_ab(n=100, solves=1000):
+    p = subprocess.run(["mpirun", "-n", "2", sys.executable, __file__, "--solve-ab", str(n),
+                        "--steps", str(solves)], env=run_env(), capture_output=True,
+                       text=True, check=True)
+    return json.loads(next(ln for ln in p.stdout.splitlines() if ln.startswith("SOLVE "))[6:])
+
+
 def phases_by_ranks(n, steps):
     env = run_env()
     out = {}
@@ -153,7 +199,10 @@ def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--phases", type=int, default=0, help=argparse.SUPPRESS)
+    p.add_argument("--solve-ab", type=int, default=0, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.solve_ab:
+        return solve_c_vs_numpy(args.solve_ab, args.steps)
     if args.phases:
         return phases(args.phases, args.steps)
     out = {}
@@ -172,6 +221,11 @@ def main(argv=None):
     table("100-SLE array on 2 ranks: exchanges between the ranks per step (the whole loop)",
           ["exchange", "per step"], [[k, v] for k, v in ex.items()], ["42s", "12.2f"])
     out["mpi_exchanges"] = ex
+    ab = min((solve_ab() for _ in range(3)), key=lambda r: r["C"])  # the fastest of 3
+    table("100-SLE array on 2 ranks: one substructuring LU solve (us), after a residual "
+          "each (fastest of 3 runs of 1000 each)", ["solve", "us"], [[k, v] for k, v in ab.items()],
+          ["42s", "12.1f"])
+    out["mpi_solve_c_vs_numpy"] = ab
     out["mpi_phases"] = ph
     save("profile", out)
 

@@ -6,6 +6,8 @@ Run:  make bench   (runs the benchmarks, then this script)
 import json
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
@@ -112,6 +114,35 @@ def main():
                      f"ms/step, against {m['alone_ms_per_step_min']:.3f} for {m['n']} SLEs "
                      f"alone: ceiling {m['speedup_ceiling']:.2f} (measured "
                      f"{m['speedup']:.2f}).")
+    sp = sc.get("sync_penalty")
+    prof_path = HERE / "results" / "profile.json"
+    prof_all = json.loads(prof_path.read_text()) if prof_path.exists() else {}
+    ex = prof_all.get("mpi_exchanges")
+    if sp:
+        L += ["", "What synchronising costs on this machine by itself, with no model "
+              "(`bench_scaling.py --sync` under `mpirun -n 2`): the same work per rank in "
+              "grains of a fixed length, with an `MPI_Allreduce` of one number after each "
+              "grain and without; the ratio of the times (the slower rank, median of 6). "
+              "The two cores' speeds vary from moment to moment, and at every exchange "
+              "the faster rank waits:", "",
+              "| grain (us) | synchronised / free |", "|---|---|"]
+        L += [f"| {r['grain_us']} | {r['ratio_median']:.2f} |" for r in sp]
+    if ex:
+        L += ["", "The exchanges of the 100-SLE run on 2 ranks per step "
+              "(`bench_profile.py`, counted over the whole loop):", "",
+              "| exchange | per step |", "|---|---|"]
+        L += [f"| {k} | {v:.2f} |" for k, v in ex.items()]
+        ph2 = prof_all.get("mpi_phases", {}).get("2")
+        if sp and ph2 and ex.get("all"):
+            grain = 1e3 * ph2["time loop"] / ex["all"]
+            gs = np.log([r["grain_us"] for r in sp])
+            pen = float(np.interp(np.log(grain), gs, [r["ratio_median"] for r in sp]))
+            m = sc["mpi"]
+            L += ["", f"So a step of the 2-rank run is cut into grains of about {grain:.0f} us "
+                  f"by {ex['all']:.1f} exchanges; at that grain synchronising alone costs a "
+                  f"factor {pen:.2f} here, and the ceiling above becomes "
+                  f"{m['speedup_ceiling']:.2f} / {pen:.2f} = {m['speedup_ceiling'] / pen:.2f} "
+                  f"for any code that exchanges as often (measured: {m['speedup']:.2f})."]
     L += ["", "## Start-up", "",
           f"`ancf-ufl run` of the 3-SLE scene: {sc['time_to_first_step_warm']:.2f} s (median of "
           f"{len(sc['time_to_first_step_warm_all'])} runs, fastest "
@@ -130,6 +161,8 @@ def main():
     if prof_path.exists():
         prof = json.loads(prof_path.read_text())
         ph = prof.pop("mpi_phases", None)
+        for k in ("mpi_exchanges", "mpi_solve_c_vs_numpy"):  # quoted in the MPI section
+            prof.pop(k, None)
         L += ["## Where a step goes (`benchmarks/bench_profile.py`, cProfile, full Newton)", "",
               "| part | " + " | ".join(f"{n} SLEs (ms/step)" for n in prof) + " |",
               "|---|" + "---|" * len(prof)]
@@ -198,6 +231,13 @@ def main():
                        f"{m['runs']['2 (MUMPS)']['ms_per_step_min']:.2f} ms per step (speed-up "
                        f"{m['speedup_mumps']:.2f} -> {m['speedup']:.2f})"
                        for m in sc["mpi_sizes"]) + ".")
+    ab = prof_all.get("mpi_solve_c_vs_numpy")
+    if ab:
+        L.append("- The substructuring LU's solve and the dense part of its set-up as one C "
+                 "call each (`ancf_ufl/solvers/native.py`) instead of about ten NumPy calls, "
+                 "which cost 10 to 100 us each between the heavy C work (cold caches): one "
+                 f"solve of the 100-SLE array on 2 ranks {ab['C']:.0f} us instead of "
+                 f"{ab['NumPy']:.0f} (`bench_profile.py`, alternating, each after a residual).")
     L += ["- Start-up: see above (UCX hooks, TCP transport, .pyc files).", ""]
     L += ["## Targets (issue 7)", "", "| target | measured | met |", "|---|---|---|"]
     L += [f"| {a} | {b} | {'yes' if c else '**no**'} |" for a, b, c in rows]
