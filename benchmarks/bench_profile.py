@@ -8,7 +8,8 @@ factorisation and solves, in C). Writes benchmarks/results/profile.json.
 Then the same parts with the defaults (modified Newton; on 2 ranks the substructuring
 LU) for the 100-SLE array on 1 and 2 ranks (mpirun), timed by wrapping the callbacks:
 where the 2-rank run does not gain; the exchanges between the ranks per step; and the
-substructuring LU's solve in C against its NumPy fallback.
+substructuring LU's solve in C (as a PETSc shell, and inside the PCPYTHON) against its
+NumPy fallback.
 
 Run:  scripts/inenv python3 benchmarks/bench_profile.py [--steps 200]
 """
@@ -59,12 +60,16 @@ def profile(n, steps):
     return per, res
 
 
-PHASES = {  # label: (module, class, method)
+PHASES = {  # label: (module, class, method), timed by wrapping
     "residual callback (all)": ("ancf_ufl.solvers.dynamic", "GeneralizedAlpha", "_F"),
     "of which: residual assembly (C^T f)": ("ancf_ufl.model", "BeamModel", "assemble_residual"),
-    "Jacobian callback (all)": ("ancf_ufl.solvers.dynamic", "GeneralizedAlpha", "_J"),
-    "substructuring LU set-up": ("ancf_ufl.solvers.substructure", "SubstructureLU", "setUp"),
-    "substructuring LU solve": ("ancf_ufl.solvers.substructure", "SubstructureLU", "apply"),
+    "Jacobian assembly (C^T K C)": ("ancf_ufl.model", "BeamModel", "assemble_tangent"),
+    "substructuring LU set-up (2 ranks)": ("ancf_ufl.solvers.substructure", "SubstructureLU",
+                                           "setup_matrix"),
+}
+EVENTS = {  # label: PETSc event, timed by PETSc's log
+    "LU set-up (1 rank)": "PCSetUp",
+    "linear solves (PCApply)": "PCApply",
 }
 
 
@@ -74,10 +79,9 @@ EXCHANGES = {  # label: (how counted, what, calls -> exchanges)
     "norms (SNES)": ("petsc", "VecNorm", 1),
     "ghost updates of PETSc vectors": ("petsc", "VecScatterBegin", 1),
     "ghost updates of dolfinx vectors": ("wrap", ("dolfinx.la", "Vector", "scatter_forward"), 1),
-    "substructuring LU solve": ("wrap", ("ancf_ufl.solvers.substructure", "SubstructureLU",
-                                         "apply"), 1),
+    "substructuring LU solve": ("petsc", "PCApply", 1),
     "substructuring LU set-up": ("wrap", ("ancf_ufl.solvers.substructure", "SubstructureLU",
-                                          "setUp"), 2),
+                                          "setup_matrix"), 2),
     "point values (deploy angle)": ("wrap", ("ancf_ufl.model", "BeamModel", "_gather"), 1),
 }
 
@@ -119,11 +123,19 @@ def phases(n, steps):
     events = {k: PETSc.Log.Event(w) for k, (how, w, _) in EXCHANGES.items() if how == "petsc"}
     arr = ScissorArray(n=n, elements_per_bar=2)
     arr.drive_force(-0.1)
+    timed = {k: PETSc.Log.Event(w) for k, w in EVENTS.items()}
     base = {k: e.getPerfInfo()["count"] for k, e in events.items()}
+    tbase = {k: e.getPerfInfo()["time"] for k, e in timed.items()}
     calls = {k: 0 for k in calls}
     res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
     for k, e in events.items():
         calls[k] = e.getPerfInfo()["count"] - base[k]
+    for k, e in timed.items():
+        acc[k] = e.getPerfInfo()["time"] - tbase[k]
+    if MPI.COMM_WORLD.size > 1:
+        acc.pop("LU set-up (1 rank)")  # there: the PC shell's set-up (the row above)
+    else:
+        acc.pop("substructuring LU set-up (2 ranks)")
     per = {k: 1e3 * v / res["steps"] for k, v in acc.items()}
     per["time loop"] = 1e3 * res["wall_time_solve"] / res["steps"]
     per = {k: max(MPI.COMM_WORLD.allgather(v)) for k, v in per.items()}  # the slower rank
@@ -134,13 +146,17 @@ def phases(n, steps):
 
 
 def solve_c_vs_numpy(n, solves):
-    """Run under mpirun -n 2: the substructuring LU's solve as one C call (the default)
-    and in NumPy (its fallback), alternately on the same Jacobian, each after a
-    residual evaluation as in Newton's iterations (which leaves the caches as they are
-    in the time loop); us per solve, the slower rank."""
+    """Run under mpirun -n 2: the substructuring LU's solve three ways, alternately on
+    the same Jacobian, each after a residual evaluation as in Newton's iterations (which
+    leaves the caches as they are in the time loop): the default PCSHELL whose solve is
+    C called by PETSc, the PCPYTHON calling the same C, and the PCPYTHON in NumPy (the
+    fallback); us per KSP solve, the slower rank."""
     from mpi4py import MPI
+    from petsc4py import PETSc
 
+    from ancf_ufl.solvers import native
     from ancf_ufl.solvers.dynamic import BeamProblem, GeneralizedAlpha
+    from ancf_ufl.solvers.substructure import SubstructureLU
     from ancf_ufl.structures import ScissorArray
 
     comm = MPI.COMM_WORLD
@@ -151,20 +167,31 @@ def solve_c_vs_numpy(n, solves):
     x, F, y = m.create_vector(), m.create_vector(), m.create_vector()
     m.get_state(x)
     ga._J(None, x, ga.J, ga.J)
-    ksp = ga.snes.getKSP()
-    ksp.setOperators(ga.J)
-    ksp.setUp()
-    ctx = ksp.getPC().getPythonContext()
-    c_solve = ctx._c
-    ctx.Cmine = ctx.CP[:, ctx.vt_index]  # what the NumPy set-up would have made
-    t = {"C": 0.0, "NumPy": 0.0}
-    for i in range(2 * solves):
+    lib = native.load(comm)
+    ksps = {}
+    for kind in ("C shell", "C in PCPYTHON", "NumPy in PCPYTHON"):
+        ksp = PETSc.KSP().create(comm)
+        ksp.setOperators(ga.J)
+        ksp.setType("preonly")
+        sub = SubstructureLU()
+        if kind == "C shell":
+            assert sub.install_shell(ksp.getPC(), comm)
+            sub.setup_matrix(ga.J, "")
+        else:
+            ksp.getPC().setType("python")
+            ksp.getPC().setPythonContext(sub)
+            native._LIB = lib if kind.startswith("C") else False
+            ksp.setUp()
+            native._LIB = lib
+        ksps[kind] = ksp
+    t = dict.fromkeys(ksps, 0.0)
+    kinds = list(ksps)
+    for i in range(len(kinds) * solves):
         ga._F(None, x, F)
-        kind = ("C", "NumPy")[i % 2]
-        ctx._c = c_solve if kind == "C" else None
+        kind = kinds[i % len(kinds)]
         comm.Barrier()
         t0 = time.perf_counter()
-        ksp.solve(F, y)
+        ksps[kind].solve(F, y)
         t[kind] += time.perf_counter() - t0
     out = {k: max(comm.allgather(1e6 * v / solves)) for k, v in t.items()}
     if comm.rank == 0:
@@ -214,14 +241,16 @@ def main(argv=None):
               ["part", "ms/step"], [[k, v] for k, v in per.items()], ["42s", "12.3f"])
     ph = phases_by_ranks(100, args.steps)
     ex = ph[2].pop("exchanges")
+    parts = list(dict.fromkeys([*ph[1], *ph[2]]))
+    parts.append(parts.pop(parts.index("time loop")))
     table(f"100-SLE array, defaults, ms per step on 1 and 2 ranks (slower rank, fastest of 5 runs)",
-          ["part", "1 rank", "2 ranks"], [[k, ph[1].get(k, 0.0), ph[2].get(k, 0.0)] for k in ph[2]],
+          ["part", "1 rank", "2 ranks"], [[k, ph[1].get(k, 0.0), ph[2].get(k, 0.0)] for k in parts],
           ["42s", "12.3f", "12.3f"])
     ex["all"] = sum(ex.values())
     table("100-SLE array on 2 ranks: exchanges between the ranks per step (the whole loop)",
           ["exchange", "per step"], [[k, v] for k, v in ex.items()], ["42s", "12.2f"])
     out["mpi_exchanges"] = ex
-    ab = min((solve_ab() for _ in range(3)), key=lambda r: r["C"])  # the fastest of 3
+    ab = min((solve_ab() for _ in range(3)), key=lambda r: r["C shell"])  # the fastest of 3
     table("100-SLE array on 2 ranks: one substructuring LU solve (us), after a residual "
           "each (fastest of 3 runs of 1000 each)", ["solve", "us"], [[k, v] for k, v in ab.items()],
           ["42s", "12.1f"])

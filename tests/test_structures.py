@@ -261,6 +261,14 @@ def test_coordinate_partitioner_cuts_the_array_across_its_length():
     assert not one.any()
 
 
+def _force_driven_array(comm, n=10):
+    """A 10-SLE array (2 elements per bar) driven by F = -0.1 N and its generalized-alpha
+    integrator (dt = 1e-3): (model, integrator)."""
+    arr = ScissorArray(n=n, elements_per_bar=2, comm=comm)
+    arr.drive_force(-0.1)
+    return arr.model, GeneralizedAlpha(BeamProblem(arr.model), 1e-3)
+
+
 @pytest.mark.mpi
 @pytest.mark.parametrize("in_c", [True, False], ids=["C", "NumPy"])
 def test_substructure_lu_solves_the_jacobian_exactly(in_c, monkeypatch):
@@ -278,10 +286,7 @@ def test_substructure_lu_solves_the_jacobian_exactly(in_c, monkeypatch):
         assert native.load(comm) is not None  # the stack has a C compiler (FFCx needs one)
     else:
         monkeypatch.setattr(native, "_LIB", False)
-    arr = ScissorArray(n=10, elements_per_bar=2, comm=comm)
-    arr.drive_force(-0.1)
-    m = arr.model
-    ga = GeneralizedAlpha(BeamProblem(m), 1e-3)
+    m, ga = _force_driven_array(comm)
     x = m.create_vector()
     m.get_state(x)
     A = m.create_matrix()
@@ -325,6 +330,38 @@ def test_substructure_lu_solves_the_jacobian_exactly(in_c, monkeypatch):
     assert sol.norm() < 1e-12 * ref.norm()
     for ksp in solvers:
         ksp.destroy()
+
+
+@pytest.mark.mpi
+def test_default_parallel_solve_is_the_c_shell_and_matches_its_python_twin(monkeypatch):
+    """On several ranks the dynamic solver's default PC is the substructuring LU as a
+    PCSHELL with its solve in C (set up in the Jacobian callback); on one rank LU. Ten
+    steps of a 10-SLE array give the same state as with the PCPYTHON of the same
+    solver in NumPy (to round-off), and every Newton iteration went through the shell."""
+    from ancf_ufl.solvers import native
+
+    comm = MPI.COMM_WORLD
+    states = {}
+    for kind in ("shell", "python"):
+        if kind == "python":
+            monkeypatch.setattr(native, "_LIB", False)
+        m, ga = _force_driven_array(comm)
+        q0 = m.create_vector()
+        m.get_state(q0)
+        ga.set_initial_state(q0)
+        for _ in range(10):
+            ga.step()
+        pc_type = ga.snes.getKSP().getPC().getType()
+        if comm.size == 1:
+            assert pc_type == "lu"
+        elif kind == "shell":
+            assert pc_type == "shell"
+            assert ga._sub.solves == ga.newton_iterations > 0
+        else:
+            assert pc_type == "python"
+        states[kind] = ga.q.copy()
+    states["shell"].axpy(-1.0, states["python"])
+    assert states["shell"].norm() < 1e-12 * states["python"].norm()
 
 
 @pytest.mark.mpi

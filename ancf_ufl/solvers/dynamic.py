@@ -130,13 +130,20 @@ class GeneralizedAlpha:
         self.prefix = prefix
         self._auto_lag = not opts.hasName(prefix + "snes_lag_jacobian") and not self.adapt_tol
         self._set_lag(LAG if self._auto_lag else None)
-        if not user_pc:  # an exact solve: LU, or on several ranks the substructuring LU
+        # an exact solve: LU, or on several ranks the substructuring LU, as a PCSHELL with
+        # its solve in C (set up here with each Jacobian), else as a PCPYTHON
+        self._sub = None
+        if not user_pc:
             pc = self.snes.getKSP().getPC()
             if p.comm.size > 1:
                 from .substructure import SubstructureLU
 
-                pc.setType("python")
-                pc.setPythonContext(SubstructureLU())
+                sub = SubstructureLU()
+                if sub.install_shell(pc, p.comm):
+                    self._sub = sub
+                else:
+                    pc.setType("python")
+                    pc.setPythonContext(sub)
             else:
                 pc.setType("lu")
         self.t = 0.0
@@ -222,6 +229,8 @@ class GeneralizedAlpha:
         if not self._forms:
             A.axpy(self._shift(), self.p.mass,
                    structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        if self._sub is not None:  # the shell PC's set-up: with each new Jacobian
+            self._sub.setup_matrix(P)
         # K was assembled at q_alpha: dq_alpha/dx = 1-af, divided out with the residual
         return None
 

@@ -26,6 +26,12 @@ int woodbury_apply(uintptr_t F, uintptr_t b, uintptr_t x, uintptr_t bseq, uintpt
                    int nur, const int *urows, const double *Ur, int kp, double *t,
                    double *tbuf, const int *counts, const int *displs, uintptr_t comm,
                    const double *CP, int k, const double *W, int nloc, double *w);
+typedef struct {
+  uintptr_t F, bseq, yseq; int nur; const int *urows; const double *Ur; int kp; double *t;
+  double *tbuf; const int *counts; const int *displs; uintptr_t comm; const double *CP;
+  int k; const double *W; int nloc; double *w; long napply;
+} woodbury_ctx;
+int woodbury_install_shell(uintptr_t pc, woodbury_ctx *ctx);
 int woodbury_setup(int nur, const int *urows, const double *Ur, int kp, const double *W,
                    int nloc, double *Kp, double *kbuf, const int *kcounts, const int *kdispls,
                    uintptr_t comm, int k, int nk, const int *c_index, const int *mycols,
@@ -36,7 +42,7 @@ SOURCE = r"""
 #include <math.h>
 #include <stdint.h>
 #include <mpi.h>
-#include <petscmat.h>
+#include <petscksp.h>
 
 /* x = D^-1 b - W CP gather(U_r^T (D^-1 b)[urows]) on this rank (see substructure.py):
    F the LU factors of D, bseq/yseq sequential work vectors whose arrays are placed on
@@ -82,6 +88,37 @@ int woodbury_apply(uintptr_t Fh, uintptr_t bh, uintptr_t xh, uintptr_t bseqh, ui
   }
   ierr = VecRestoreArray(x, &xa);  /* x's state increases: no stale cached norm */
   return (int)ierr;
+}
+
+/* The same solve as the apply of a PCSHELL: PETSc calls it with no Python in between
+   (the set-up is the owner's, with each new matrix; ctx holds the arguments). */
+typedef struct {
+  uintptr_t F, bseq, yseq; int nur; const int *urows; const double *Ur; int kp; double *t;
+  double *tbuf; const int *counts; const int *displs; uintptr_t comm; const double *CP;
+  int k; const double *W; int nloc; double *w; long napply;
+} woodbury_ctx;
+
+static PetscErrorCode woodbury_shell_apply(PC pc, Vec b, Vec x)
+{
+  woodbury_ctx *c;
+  PetscCall(PCShellGetContext(pc, &c));
+  c->napply++;
+  int err = woodbury_apply(c->F, (uintptr_t)b, (uintptr_t)x, c->bseq, c->yseq, c->nur,
+                           c->urows, c->Ur, c->kp, c->t, c->tbuf, c->counts, c->displs,
+                           c->comm, c->CP, c->k, c->W, c->nloc, c->w);
+  PetscCheck(err == 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "substructuring LU solve: error %d", err);
+  return PETSC_SUCCESS;
+}
+
+int woodbury_install_shell(uintptr_t pch, woodbury_ctx *ctx)
+{
+  PC pc = (PC)pch;
+  PetscErrorCode ierr;
+  ierr = PCSetType(pc, PCSHELL); if (ierr) return (int)ierr;
+  ierr = PCShellSetContext(pc, ctx); if (ierr) return (int)ierr;
+  ierr = PCShellSetApply(pc, woodbury_shell_apply); if (ierr) return (int)ierr;
+  ierr = PCShellSetName(pc, "substructuring LU (Woodbury), solve in C"); if (ierr) return (int)ierr;
+  return 0;
 }
 
 /* After W = D^-1 U: Kp = U_r^T W[urows] (kp x kp, row-major), gathered from all ranks

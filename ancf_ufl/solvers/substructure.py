@@ -47,6 +47,8 @@ class SubstructureLU:
         self.k = 0
         self._pattern = None
         self._c = None
+        self._shell = None  # the C context of the PCSHELL, if installed as one
+        self._prefix = ""
 
     def _interface(self, P, comm):
         """The coupled pairs of ranks and the columns of U (fixed pattern): found once.
@@ -168,9 +170,37 @@ class SubstructureLU:
         self.Umat.getDenseArray(readonly=False)[:] = self.U
         self.Umat.assemble()
 
+    # -- as a PETSc shell: the solve in C, no Python per solve ---------------------
+    def install_shell(self, pc, comm) -> bool:
+        """Make ``pc`` a PCSHELL whose apply is the C solve (:mod:`native`): PETSc then
+        calls no Python per solve. The set-up is the owner's: :meth:`setup_matrix` with
+        each new matrix (GeneralizedAlpha does it in its Jacobian callback). False (pc
+        unchanged) where the C module cannot be had."""
+        mod = native.load(comm)
+        if mod is None:
+            return False
+        ffi, lib = mod
+        self._shell = ffi.new("woodbury_ctx *")
+        self._prefix = pc.getOptionsPrefix() or ""
+        err = lib.woodbury_install_shell(pc.handle, self._shell)
+        if err:
+            raise PETSc.Error(err)
+        pc.setAttr("ancf_ufl_substructure", self)  # the C context lives as long as the PC
+        return True
+
+    @property
+    def solves(self) -> int:
+        """Solves made through the shell so far (0 as a PCPYTHON)."""
+        return int(self._shell.napply) if self._shell is not None else 0
+
     # -- PCPYTHON interface ---------------------------------------------------
     def setUp(self, pc):
         _, P = pc.getOperators()
+        self.setup_matrix(P, pc.getOptionsPrefix())
+
+    def setup_matrix(self, P, prefix=None):
+        """Factorise the diagonal block of P and form W and C^-1 (see the module)."""
+        prefix = self._prefix if prefix is None else (prefix or "")
         comm = P.getComm().tompi4py()
         nloc = P.getLocalSize()[0]
         D = P.getDiagonalBlock() if comm.size > 1 else P
@@ -178,7 +208,7 @@ class SubstructureLU:
             self.ksp = PETSc.KSP().create(PETSc.COMM_SELF)
             self.ksp.setType("preonly")
             self.ksp.getPC().setType("lu")
-            self.ksp.setOptionsPrefix((pc.getOptionsPrefix() or "") + "sub_")
+            self.ksp.setOptionsPrefix(prefix + "sub_")
             self.ksp.setFromOptions()  # e.g. -ancf_dyn_sub_pc_factor_mat_ordering_type
             self.b = PETSc.Vec().createSeq(nloc, comm=PETSc.COMM_SELF)
             self.y = self.b.duplicate()
@@ -254,6 +284,11 @@ class SubstructureLU:
                           ptr(keep["mycols"]), ptr(keep["vt"]), ptr(keep["C"]), rest[9])
             setup = lib.woodbury_setup
             self._c_setup = lambda: setup(*setup_args)
+        if self._shell is not None:  # the shell's C context: the same arguments
+            c = self._shell
+            c.F, c.bseq, c.yseq = F, bs, ys
+            (c.nur, c.urows, c.Ur, c.kp, c.t, c.tbuf, c.counts, c.displs, c.comm, c.CP, c.k,
+             c.W, c.nloc, c.w) = rest
         fn = lib.woodbury_apply
 
         def call(b, x):
