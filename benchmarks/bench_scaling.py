@@ -2,14 +2,15 @@
 
 For n in (3, 10, 30, 100, 300): set-up time, time per step of the time loop, Newton
 iterations per step, peak memory (this process); a short force-driven deployment of
---steps steps with dt = 1e-3. Then the 100- and 300-SLE cases under mpirun -n 1 and -n 2
-(through the ancf-ufl command; 2 ranks with the default substructuring LU and with MUMPS),
-each --reps times, with the speed-up of the fastest runs and the largest position
-difference; and the ceiling: two independent serial runs of the n/2 array at the same
-time (what 2 ranks would take if splitting cost nothing, on this machine), and what
-synchronising the two ranks costs on this machine by itself (a fixed work in grains of
-30 us to 1 ms, with and without an Allreduce after each grain). Also the time before the first step of `ancf-ufl run` on the 3-SLE scene
-with a warm FFCx cache (median of the runs) and with an empty one.
+--steps steps with dt = 1e-3, the fastest of 3 runs. Then the 100- and 300-SLE cases
+under mpirun -n 1 and -n 2 (through the ancf-ufl command; 2 ranks with the default
+substructuring LU and with MUMPS), each --reps times, with the speed-up of the fastest
+runs and the largest position difference; and the ceiling: two independent serial runs
+of the n/2 array at the same time (what 2 ranks would take if splitting cost nothing, on
+this machine), and what synchronising the two ranks costs on this machine by itself (a
+fixed work in grains of 30 us to 1 ms, with and without an Allreduce after each grain).
+Also the time before the first step of `ancf-ufl run` on the 3-SLE scene with a warm
+FFCx cache (median of the runs) and with an empty one.
 Writes benchmarks/results/scaling.json.
 
 Run:  scripts/inenv python3 benchmarks/bench_scaling.py [--steps 200] [--sizes 3,10,30,100,300]
@@ -32,29 +33,37 @@ sys.path.insert(0, str(HERE))
 from _common import peak_rss_mb, run_env, save, table  # noqa: E402
 
 
-def one_size(n, steps):
+def one_size(n, steps, reps=3):
+    """The n-SLE array with full and with modified Newton, each ``reps`` times
+    (alternating; the fastest run counts: the machine's speed varies by up to 2x)."""
     from petsc4py import PETSc
 
     from ancf_ufl.structures import ScissorArray, deploy
 
     out = {"n": n}
-    for lag in (False, True):  # full Newton, then modified Newton (Jacobian lagging)
-        opts = PETSc.Options()
-        if not lag:  # full Newton; modified Newton is the default
-            opts["ancf_dyn_snes_lag_jacobian"] = 1
-        t0 = time.perf_counter()
-        arr = ScissorArray(n=n, elements_per_bar=2)
-        arr.drive_force(-0.1)
-        setup = time.perf_counter() - t0
-        res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
-        if lag:
-            out["ms_per_step_lag"] = 1e3 * res["wall_time_solve"] / res["steps"]
-            continue
-        del opts["ancf_dyn_snes_lag_jacobian"]
-        out.update({"dofs": res["dofs"], "setup_s": setup,
-                    "ms_per_step": 1e3 * res["wall_time_solve"] / res["steps"],
-                    "ms_per_step_total": 1e3 * (res["wall_time_total"]) / res["steps"],
-                    "newton_per_step": res["newton_iterations"] / res["steps"]})
+    best = {}
+    for _ in range(reps):
+        for lag in (False, True):  # full Newton, then modified Newton (Jacobian lagging)
+            opts = PETSc.Options()
+            if not lag:  # full Newton; modified Newton is the default
+                opts["ancf_dyn_snes_lag_jacobian"] = 1
+            t0 = time.perf_counter()
+            arr = ScissorArray(n=n, elements_per_bar=2)
+            arr.drive_force(-0.1)
+            setup = time.perf_counter() - t0
+            res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[],
+                         points=(f"a{n + 1}",))
+            if not lag:
+                del opts["ancf_dyn_snes_lag_jacobian"]
+            ms = 1e3 * res["wall_time_solve"] / res["steps"]
+            if lag in best and best[lag][0] <= ms:
+                continue
+            best[lag] = (ms, setup, res)
+    out["ms_per_step_lag"] = best[True][0]
+    ms, setup, res = best[False]
+    out.update({"dofs": res["dofs"], "setup_s": setup, "ms_per_step": ms,
+                "ms_per_step_total": 1e3 * (res["wall_time_total"]) / res["steps"],
+                "newton_per_step": res["newton_iterations"] / res["steps"]})
     out["peak_mb"] = peak_rss_mb()
     return out
 
@@ -165,7 +174,7 @@ def main(argv=None):
     if args.sync:
         return sync_grains()
     rows = [one_size(int(n), args.steps) for n in args.sizes.split(",")]
-    table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3",
+    table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3 (fastest of 3)",
           ["n", "DOFs", "setup s", "ms/step", "ms/step all", "Newton/step", "ms/step lag",
            "peak MB"],
           [[r["n"], r["dofs"], r["setup_s"], r["ms_per_step"], r["ms_per_step_total"],

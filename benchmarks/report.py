@@ -77,7 +77,7 @@ def main():
               "`benchmarks/results/front_pendulum.png` plots it.", ""]
         plot_front(pend, HERE / "results" / "front_pendulum.png",
                    "Flexible pendulum: error vs cost (o: on the front)", "max error of the tip (m)")
-    L += ["## Growth with the array size (2 elements per bar, dt = 1e-3)", "",
+    L += ["## Growth with the array size (2 elements per bar, dt = 1e-3, fastest of 3 runs)", "",
           "| n SLEs | DOFs | set-up (s) | ms/step (solve) | ms/step (all) | Newton/step | "
           "ms/step, modified Newton | peak MB |",
           "|---|---|---|---|---|---|---|---|"]
@@ -173,18 +173,21 @@ def main():
         if ph:
             L += ["### 100 SLEs on 1 and 2 ranks, the defaults (slower rank, fastest of 5 runs)", "",
                   "| part | 1 rank (ms/step) | 2 ranks (ms/step) |", "|---|---|---|"]
-            for part in ph["2"]:
+            parts = list(dict.fromkeys([*ph["1"], *ph["2"]]))
+            parts.append(parts.pop(parts.index("time loop")))
+            for part in parts:
                 L.append(f"| {part} | {ph['1'].get(part, 0):.3f} | {ph['2'].get(part, 0):.3f} |")
-            rest = {r: ph[r]["time loop"] - ph[r]["residual callback (all)"]
-                    - ph[r]["Jacobian callback (all)"] for r in ("1", "2")}
-            L += ["", "The rest of the time loop (the linear solves, on 2 ranks the substructuring "
-                  f"LU, and SNES's own vector work and reductions): {rest['1']:.3f} ms per step on "
-                  f"1 rank, {rest['2']:.3f} on 2: it gains {rest['1'] / rest['2']:.2f}x, while "
-                  "the callbacks gain "
-                  f"{ph['1']['residual callback (all)'] / ph['2']['residual callback (all)']:.2f}x"
-                  " (residual) and "
-                  f"{ph['1']['Jacobian callback (all)'] / ph['2']['Jacobian callback (all)']:.2f}x "
-                  "(Jacobian).", ""]
+            setup = {"1": ph["1"].get("LU set-up (1 rank)", 0.0),
+                     "2": ph["2"].get("substructuring LU set-up (2 ranks)", 0.0)}
+            gain = {k: ph["1"][k] / ph["2"][k] for k in
+                    ("residual callback (all)", "Jacobian assembly (C^T K C)",
+                     "linear solves (PCApply)", "time loop")}
+            L += ["", "Gains from 1 to 2 ranks: residual "
+                  f"{gain['residual callback (all)']:.2f}x, Jacobian assembly "
+                  f"{gain['Jacobian assembly (C^T K C)']:.2f}x, linear solves "
+                  f"{gain['linear solves (PCApply)']:.2f}x, LU set-up "
+                  f"{setup['1'] / setup['2']:.2f}x (on 2 ranks with the Woodbury part), the "
+                  f"whole loop {gain['time loop']:.2f}x.", ""]
     # the targets of issue 7, checked against the numbers above
     def run_of(**kw):
         for d in dep["runs"]:
@@ -232,12 +235,15 @@ def main():
                        f"{m['speedup_mumps']:.2f} -> {m['speedup']:.2f})"
                        for m in sc["mpi_sizes"]) + ".")
     ab = prof_all.get("mpi_solve_c_vs_numpy")
-    if ab:
+    if ab and "C shell" in ab:
         L.append("- The substructuring LU's solve and the dense part of its set-up as one C "
                  "call each (`ancf_ufl/solvers/native.py`) instead of about ten NumPy calls, "
-                 "which cost 10 to 100 us each between the heavy C work (cold caches): one "
-                 f"solve of the 100-SLE array on 2 ranks {ab['C']:.0f} us instead of "
-                 f"{ab['NumPy']:.0f} (`bench_profile.py`, alternating, each after a residual).")
+                 "which cost 10 to 100 us each between the heavy C work (cold caches), and "
+                 "the PC a PCSHELL whose apply is that C (no Python per solve): one KSP solve "
+                 f"of the 100-SLE array on 2 ranks {ab['C shell']:.0f} us, against "
+                 f"{ab['C in PCPYTHON']:.0f} for the same C inside the PCPYTHON and "
+                 f"{ab['NumPy in PCPYTHON']:.0f} for the NumPy version (`bench_profile.py`, "
+                 "alternating, each after a residual).")
     L += ["- Start-up: see above (UCX hooks, TCP transport, .pyc files).", ""]
     L += ["## Targets (issue 7)", "", "| target | measured | met |", "|---|---|---|"]
     L += [f"| {a} | {b} | {'yes' if c else '**no**'} |" for a, b, c in rows]

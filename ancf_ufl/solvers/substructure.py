@@ -18,16 +18,17 @@ The set-up (with each new Jacobian) factorises D_p with PETSc's sequential LU,
 solves for the |Gamma_p| columns of W_p and forms C; it needs D_p nonsingular,
 which holds for the generalized-alpha Jacobian shift M + K (M positive definite,
 the shift ~ 1/h^2 large). It is therefore the default of the dynamic solver on
-more than one rank (``-ancf_dyn_pc_type python
--ancf_dyn_pc_python_type ancf_ufl.solvers.substructure.SubstructureLU``), where
-MUMPS spent 1.2 ms per solve on the 100-SLE array against 0.3 ms for the serial LU
-(benchmarks/bench_scaling.py). On one rank it is the plain LU of the matrix. Not
-for the static solver: a rank's piece of an unsupported framework has a singular
-stiffness block.
+more than one rank, where MUMPS spent 1.2 ms per solve on the 100-SLE array against
+0.3 ms for the serial LU (benchmarks/bench_scaling.py). On one rank it is the plain
+LU of the matrix. Not for the static solver: a rank's piece of an unsupported
+framework has a singular stiffness block.
 
 The solve and the small dense part of the set-up (U^T W, the exchange, C^-1) run as
 one C call each (:mod:`native`, compiled on first use), the NumPy code below being
-their reference and fallback.
+their reference and fallback. The default is a PCSHELL whose apply is the C solve
+(:meth:`SubstructureLU.install_shell`; GeneralizedAlpha sets it up with each
+Jacobian); as a PCPYTHON it is ``-ancf_dyn_pc_type python
+-ancf_dyn_pc_python_type ancf_ufl.solvers.substructure.SubstructureLU``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ from . import native
 
 
 class SubstructureLU:
-    """petsc4py PCPYTHON context: the exact Woodbury solve above."""
+    """The exact Woodbury solve above: a petsc4py PCPYTHON context, or the C context of
+    a PCSHELL (:meth:`install_shell`)."""
 
     def __init__(self):
         self.ksp = None
