@@ -332,6 +332,23 @@ def test_substructure_lu_solves_the_jacobian_exactly(in_c, monkeypatch):
         ksp.destroy()
 
 
+def test_native_solve_falls_back_when_it_cannot_be_built(monkeypatch, tmp_path):
+    """No compiler (the build raises) and an empty cache: load() gives None, so the
+    substructuring LU keeps its NumPy path, instead of failing the run."""
+    from ancf_ufl.solvers import native
+
+    def no_compiler(*args):
+        raise RuntimeError("no C compiler")
+    monkeypatch.setattr(native, "_LIB", None)
+    monkeypatch.setattr(native, "_build", no_compiler)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert native.load() is None
+    assert native._LIB is False  # decided once per process
+    monkeypatch.setattr(native, "_LIB", None)
+    monkeypatch.setenv("ANCF_UFL_NATIVE_SOLVE", "0")
+    assert native.load() is None
+
+
 @pytest.mark.mpi
 def test_default_parallel_solve_is_the_c_shell_and_matches_its_python_twin(monkeypatch):
     """On several ranks the dynamic solver's default PC is the substructuring LU as a
