@@ -220,8 +220,10 @@ _LIB = None
 
 
 def load(comm=None):
-    """The compiled module's ``lib`` (built on first use, by rank 0 of ``comm`` while the
-    others wait), or None if it cannot be had (the NumPy path is then used)."""
+    """The compiled module as ``(ffi, lib)`` (built on first use, by rank 0 of ``comm``
+    while the others wait; cached under a key of the source, the flags and the PETSc
+    version), or None if it cannot be had (the NumPy path is then used). Decided once
+    per process."""
     global _LIB
     if _LIB is not None:
         return _LIB or None
