@@ -21,21 +21,23 @@ import os
 import shutil
 from pathlib import Path
 
-CDEF = """
-int woodbury_apply(uintptr_t F, uintptr_t b, uintptr_t x, uintptr_t bseq, uintptr_t yseq,
-                   int nur, const int *urows, const double *Ur, int kp, double *t,
-                   double *tbuf, const int *counts, const int *displs, uintptr_t comm,
-                   const double *CP, int k, const double *W, int nloc, double *w);
+CTX = """
 typedef struct {
+  /* the solve: LU factors of D, sequential work vectors, U's nonzero rows, buffers */
   uintptr_t F, bseq, yseq; int nur; const int *urows; const double *Ur; int kp; double *t;
-  double *tbuf; const int *counts; const int *displs; uintptr_t comm; const double *CP;
-  int k; const double *W; int nloc; double *w; long napply;
+  double *tbuf; const int *counts; const int *displs; uintptr_t comm; double *CP;
+  int k; const double *W; int nloc; double *w;
+  /* the set-up's dense part: U^T W per rank, gathered, scattered into C, inverted */
+  double *Kp; double *kbuf; const int *kcounts; const int *kdispls; int nk;
+  const int *c_index; const int *mycols; const int *vt_index; double *C;
+  long napply;  /* solves made through the shell */
 } woodbury_ctx;
-int woodbury_install_shell(uintptr_t pc, woodbury_ctx *ctx);
-int woodbury_setup(int nur, const int *urows, const double *Ur, int kp, const double *W,
-                   int nloc, double *Kp, double *kbuf, const int *kcounts, const int *kdispls,
-                   uintptr_t comm, int k, int nk, const int *c_index, const int *mycols,
-                   const int *vt_index, double *C, double *CP);
+"""
+
+CDEF = CTX + """
+int woodbury_apply(woodbury_ctx *c, uintptr_t b, uintptr_t x);
+int woodbury_setup(woodbury_ctx *c);
+int woodbury_install_shell(uintptr_t pc, woodbury_ctx *c);
 """
 
 SOURCE = r"""
@@ -43,21 +45,19 @@ SOURCE = r"""
 #include <stdint.h>
 #include <mpi.h>
 #include <petscksp.h>
-
+""" + CTX + r"""
 /* x = D^-1 b - W CP gather(U_r^T (D^-1 b)[urows]) on this rank (see substructure.py):
    F the LU factors of D, bseq/yseq sequential work vectors whose arrays are placed on
    b's and x's; Ur (nur x kp) row-major, CP (kp x k) row-major with the columns already
    in gathered order, W (nloc x kp) column-major. k == 0: the local solve only. */
-int woodbury_apply(uintptr_t Fh, uintptr_t bh, uintptr_t xh, uintptr_t bseqh, uintptr_t yseqh,
-                   int nur, const int *urows, const double *Ur, int kp, double *t,
-                   double *tbuf, const int *counts, const int *displs, uintptr_t commh,
-                   const double *CP, int k, const double *W, int nloc, double *w)
+int woodbury_apply(woodbury_ctx *c, uintptr_t bh, uintptr_t xh)
 {
-  Mat F = (Mat)Fh;
-  Vec b = (Vec)bh, x = (Vec)xh, bseq = (Vec)bseqh, yseq = (Vec)yseqh;
+  Mat F = (Mat)c->F;
+  Vec b = (Vec)bh, x = (Vec)xh, bseq = (Vec)c->bseq, yseq = (Vec)c->yseq;
   const PetscScalar *ba;
   PetscScalar *xa;
   PetscErrorCode ierr;
+  const int kp = c->kp, k = c->k, nloc = c->nloc;
   ierr = VecGetArrayRead(b, &ba); if (ierr) return (int)ierr;
   ierr = VecGetArray(x, &xa); if (ierr) return (int)ierr;
   ierr = VecPlaceArray(bseq, ba); if (ierr) return (int)ierr;
@@ -67,22 +67,22 @@ int woodbury_apply(uintptr_t Fh, uintptr_t bh, uintptr_t xh, uintptr_t bseqh, ui
   ierr = VecResetArray(bseq); if (ierr) return (int)ierr;
   ierr = VecRestoreArrayRead(b, &ba); if (ierr) return (int)ierr;
   if (k > 0) {
-    for (int j = 0; j < kp; j++) t[j] = 0.0;
-    for (int i = 0; i < nur; i++) {
-      const double yi = xa[urows[i]];
-      for (int j = 0; j < kp; j++) t[j] += Ur[i * kp + j] * yi;
+    for (int j = 0; j < kp; j++) c->t[j] = 0.0;
+    for (int i = 0; i < c->nur; i++) {
+      const double yi = xa[c->urows[i]];
+      for (int j = 0; j < kp; j++) c->t[j] += c->Ur[i * kp + j] * yi;
     }
-    int err = MPI_Allgatherv(t, kp, MPI_DOUBLE, tbuf, counts, displs, MPI_DOUBLE,
-                             (MPI_Comm)commh);
+    int err = MPI_Allgatherv(c->t, kp, MPI_DOUBLE, c->tbuf, c->counts, c->displs, MPI_DOUBLE,
+                             (MPI_Comm)c->comm);
     if (err != MPI_SUCCESS) return 1000 + err;
     for (int j = 0; j < kp; j++) {
       double s = 0.0;
-      for (int l = 0; l < k; l++) s += CP[j * k + l] * tbuf[l];
-      w[j] = s;
+      for (int l = 0; l < k; l++) s += c->CP[j * k + l] * c->tbuf[l];
+      c->w[j] = s;
     }
     for (int j = 0; j < kp; j++) {
-      const double *Wj = W + (size_t)j * nloc;
-      const double wj = w[j];
+      const double *Wj = c->W + (size_t)j * nloc;
+      const double wj = c->w[j];
       for (int i = 0; i < nloc; i++) xa[i] -= Wj[i] * wj;
     }
   }
@@ -91,31 +91,23 @@ int woodbury_apply(uintptr_t Fh, uintptr_t bh, uintptr_t xh, uintptr_t bseqh, ui
 }
 
 /* The same solve as the apply of a PCSHELL: PETSc calls it with no Python in between
-   (the set-up is the owner's, with each new matrix; ctx holds the arguments). */
-typedef struct {
-  uintptr_t F, bseq, yseq; int nur; const int *urows; const double *Ur; int kp; double *t;
-  double *tbuf; const int *counts; const int *displs; uintptr_t comm; const double *CP;
-  int k; const double *W; int nloc; double *w; long napply;
-} woodbury_ctx;
-
+   (the set-up is the owner's, with each new matrix; the context holds the arguments). */
 static PetscErrorCode woodbury_shell_apply(PC pc, Vec b, Vec x)
 {
   woodbury_ctx *c;
   PetscCall(PCShellGetContext(pc, &c));
   c->napply++;
-  int err = woodbury_apply(c->F, (uintptr_t)b, (uintptr_t)x, c->bseq, c->yseq, c->nur,
-                           c->urows, c->Ur, c->kp, c->t, c->tbuf, c->counts, c->displs,
-                           c->comm, c->CP, c->k, c->W, c->nloc, c->w);
+  int err = woodbury_apply(c, (uintptr_t)b, (uintptr_t)x);
   PetscCheck(err == 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "substructuring LU solve: error %d", err);
   return PETSC_SUCCESS;
 }
 
-int woodbury_install_shell(uintptr_t pch, woodbury_ctx *ctx)
+int woodbury_install_shell(uintptr_t pch, woodbury_ctx *c)
 {
   PC pc = (PC)pch;
   PetscErrorCode ierr;
   ierr = PCSetType(pc, PCSHELL); if (ierr) return (int)ierr;
-  ierr = PCShellSetContext(pc, ctx); if (ierr) return (int)ierr;
+  ierr = PCShellSetContext(pc, c); if (ierr) return (int)ierr;
   ierr = PCShellSetApply(pc, woodbury_shell_apply); if (ierr) return (int)ierr;
   ierr = PCShellSetName(pc, "substructuring LU (Woodbury), solve in C"); if (ierr) return (int)ierr;
   return 0;
@@ -123,30 +115,28 @@ int woodbury_install_shell(uintptr_t pch, woodbury_ctx *ctx)
 
 /* After W = D^-1 U: Kp = U_r^T W[urows] (kp x kp, row-major), gathered from all ranks
    into kbuf (nk numbers); C = I + kbuf scattered to c_index (k x k, row-major, in the
-   scratch C of k x 2k), its
-   inverse by Gauss-Jordan with partial pivoting, and CP[j, vt_index[l]] =
-   C^-1[mycols[j], l]. Returns 1 if C is singular. */
-int woodbury_setup(int nur, const int *urows, const double *Ur, int kp, const double *W,
-                   int nloc, double *Kp, double *kbuf, const int *kcounts, const int *kdispls,
-                   uintptr_t commh, int k, int nk, const int *c_index, const int *mycols,
-                   const int *vt_index, double *C, double *CP)
+   scratch C of k x 2k), its inverse by Gauss-Jordan with partial pivoting, and
+   CP[j, vt_index[l]] = C^-1[mycols[j], l]. Returns 1 if C is singular. */
+int woodbury_setup(woodbury_ctx *c)
 {
+  const int kp = c->kp, k = c->k, nloc = c->nloc;
   for (int a = 0; a < kp; a++)
     for (int b = 0; b < kp; b++) {
       double s = 0.0;
-      for (int i = 0; i < nur; i++) s += Ur[i * kp + a] * W[(size_t)b * nloc + urows[i]];
-      Kp[a * kp + b] = s;
+      for (int i = 0; i < c->nur; i++)
+        s += c->Ur[i * kp + a] * c->W[(size_t)b * nloc + c->urows[i]];
+      c->Kp[a * kp + b] = s;
     }
-  int err = MPI_Allgatherv(Kp, kp * kp, MPI_DOUBLE, kbuf, kcounts, kdispls, MPI_DOUBLE,
-                           (MPI_Comm)commh);
+  int err = MPI_Allgatherv(c->Kp, kp * kp, MPI_DOUBLE, c->kbuf, c->kcounts, c->kdispls,
+                           MPI_DOUBLE, (MPI_Comm)c->comm);
   if (err != MPI_SUCCESS) return 1000 + err;
-  /* [C | I] -> [I | C^-1], in place: C (k x 2k) */
-  double *A = C;
+  /* [C | I] -> [I | C^-1], in place: A (k x 2k) */
+  double *A = c->C;
   for (int i = 0; i < k; i++)
     for (int j = 0; j < 2 * k; j++) A[i * 2 * k + j] = (j == i || j == i + k) ? 1.0 : 0.0;
-  for (int m = 0; m < nk; m++) {
-    const int r = c_index[m] / k, c = c_index[m] % k;
-    A[r * 2 * k + c] += kbuf[m];
+  for (int m = 0; m < c->nk; m++) {
+    const int r = c->c_index[m] / k, col = c->c_index[m] % k;
+    A[r * 2 * k + col] += c->kbuf[m];
   }
   for (int col = 0; col < k; col++) {
     int piv = col;
@@ -169,7 +159,7 @@ int woodbury_setup(int nur, const int *urows, const double *Ur, int kp, const do
     }
   }
   for (int j = 0; j < kp; j++)
-    for (int l = 0; l < k; l++) CP[j * k + vt_index[l]] = A[mycols[j] * 2 * k + k + l];
+    for (int l = 0; l < k; l++) c->CP[j * k + c->vt_index[l]] = A[c->mycols[j] * 2 * k + k + l];
   return 0;
 }
 """

@@ -48,8 +48,9 @@ class SubstructureLU:
         self.ksp = None
         self.k = 0
         self._pattern = None
-        self._c = None
-        self._shell = None  # the C context of the PCSHELL, if installed as one
+        self._c = None  # the C solve, callable as (b, x), while the C module serves
+        self._ctx = None  # the C functions' one argument set (native.CTX)
+        self._shell = None  # that context, when it is also a PCSHELL's
         self._prefix = ""
 
     def _interface(self, P, comm):
@@ -182,7 +183,7 @@ class SubstructureLU:
         if mod is None:
             return False
         ffi, lib = mod
-        self._shell = ffi.new("woodbury_ctx *")
+        self._shell = self._context(ffi)
         self._prefix = pc.getOptionsPrefix() or ""
         err = lib.woodbury_install_shell(pc.handle, self._shell)
         if err:
@@ -244,9 +245,15 @@ class SubstructureLU:
         C.ravel()[self.c_index] += self.kbuf  # (V^T W)[i, j] = U[:, partner(i)]^T W[:, j]
         self.Cmine = np.linalg.inv(C)[self.mycols, :]
 
+    def _context(self, ffi):
+        """The C functions' argument set (``woodbury_ctx``), made once per object."""
+        if self._ctx is None:
+            self._ctx = ffi.new("woodbury_ctx *")
+        return self._ctx
+
     def _native(self, comm, local_only=False) -> bool:
         """The solve (and the rest of the set-up) as one C call each (:mod:`native`),
-        their arguments (pointers to this object's buffers, updated in place) made once
+        their context (pointers to this object's buffers, updated in place) filled once
         per factor matrix and W; False where the C module cannot be had (then the NumPy
         path runs)."""
         mod = native.load(comm)
@@ -258,43 +265,30 @@ class SubstructureLU:
         key = (self.F.handle, None if W is None else W.__array_interface__["data"][0])
         if self._c is not None and self._c_key == key:
             return True
-        F, bs, ys = self.F.handle, self.b.handle, self.y.handle
-        if local_only:
-            rest = (0, ffi.NULL, ffi.NULL, 0, ffi.NULL, ffi.NULL, ffi.NULL, ffi.NULL, 0,
-                    ffi.NULL, 0, ffi.NULL, 0, ffi.NULL)
-        else:
+        c = self._context(ffi)
+        c.F, c.bseq, c.yseq = self.F.handle, self.b.handle, self.y.handle
+        c.k = 0  # the local solve only, unless coupled
+        if not local_only:
             assert W.flags.c_contiguous
-            kp, k, nloc = len(self.mycols), self.k, W.shape[1]
-            self.CP = np.zeros((kp, k))  # w = CP tbuf (C^-1's rows, columns in gathered order)
-            keep = self._c_keep = dict(  # alive as long as the pointers
-                urows=self.urows.astype(np.intc), counts=self.counts.astype(np.intc),
-                displs=self.displs.astype(np.intc), kcounts=self.kcounts.astype(np.intc),
-                kdispls=self.kdispls.astype(np.intc), c_index=self.c_index.astype(np.intc),
-                mycols=self.mycols.astype(np.intc), vt=self.vt_index.astype(np.intc),
-                Kp=np.zeros(kp * kp), C=np.zeros(2 * k * k), W=W)
-
-            def ptr(a):
-                return ffi.cast("int *" if a.dtype == np.intc else "double *",
-                                ffi.from_buffer(a))
-            Ur = ptr(self.Ur)
-            rest = (len(self.urows), ptr(keep["urows"]), Ur, kp, ptr(self.t), ptr(self.tbuf),
-                    ptr(keep["counts"]), ptr(keep["displs"]), MPI._handleof(comm),
-                    ptr(self.CP), k, ptr(W), nloc, ptr(self.w))
-            setup_args = (len(self.urows), rest[1], Ur, kp, rest[11], nloc, ptr(keep["Kp"]),
-                          ptr(self.kbuf), ptr(keep["kcounts"]), ptr(keep["kdispls"]),
-                          rest[8], k, len(self.kbuf), ptr(keep["c_index"]),
-                          ptr(keep["mycols"]), ptr(keep["vt"]), ptr(keep["C"]), rest[9])
-            setup = lib.woodbury_setup
-            self._c_setup = lambda: setup(*setup_args)
-        if self._shell is not None:  # the shell's C context: the same arguments
-            c = self._shell
-            c.F, c.bseq, c.yseq = F, bs, ys
-            (c.nur, c.urows, c.Ur, c.kp, c.t, c.tbuf, c.counts, c.displs, c.comm, c.CP, c.k,
-             c.W, c.nloc, c.w) = rest
+            self.CP = np.zeros((len(self.mycols), self.k))  # w = CP tbuf (gathered order)
+            ints = dict(urows=self.urows, counts=self.counts, displs=self.displs,
+                        kcounts=self.kcounts, kdispls=self.kdispls, c_index=self.c_index,
+                        mycols=self.mycols, vt_index=self.vt_index)
+            keep = {f: a.astype(np.intc) for f, a in ints.items()}
+            keep.update(Ur=self.Ur, t=self.t, tbuf=self.tbuf, CP=self.CP, W=W, w=self.w,
+                        Kp=np.zeros(len(self.mycols) ** 2), kbuf=self.kbuf,
+                        C=np.zeros(2 * self.k ** 2))
+            self._c_keep = keep  # alive as long as the context's pointers
+            for f, a in keep.items():
+                setattr(c, f, ffi.cast("int *" if a.dtype == np.intc else "double *",
+                                       ffi.from_buffer(a)))
+            c.nur, c.kp, c.k, c.nloc = len(self.urows), len(self.mycols), self.k, W.shape[1]
+            c.nk, c.comm = len(self.kbuf), MPI._handleof(comm)
+            self._c_setup = lambda: lib.woodbury_setup(c)
         fn = lib.woodbury_apply
 
         def call(b, x):
-            err = fn(F, b.handle, x.handle, bs, ys, *rest)
+            err = fn(c, b.handle, x.handle)
             if err:
                 raise PETSc.Error(err)
         self._c, self._c_key = call, key
