@@ -19,6 +19,17 @@ def run_env(**extra):
     return env
 
 
+def mpirun_json(ranks, script, args, tag):
+    """Run ``script`` with ``args`` under ``mpirun -n ranks`` (the checkout's code) and
+    return the JSON its rank 0 printed on the line that starts with ``tag`` and a space."""
+    import subprocess
+
+    p = subprocess.run(["mpirun", "-n", str(ranks), sys.executable, str(script), *map(str, args)],
+                       env=run_env(), capture_output=True, text=True, check=True)
+    line = next(ln for ln in p.stdout.splitlines() if ln.startswith(tag + " "))
+    return json.loads(line[len(tag) + 1:])
+
+
 def table(title, header, rows, fmt):
     print(title)
     print("  ".join(f"{h:>12s}" for h in header))

@@ -18,13 +18,12 @@ import argparse
 import cProfile
 import json
 import pstats
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import run_env, save, table  # noqa: E402
+from _common import mpirun_json, save, table  # noqa: E402
 
 PARTS = {
     "set_state (copy, MPC back-substitution)": ("model.py", "set_state"),
@@ -199,23 +198,15 @@ def solve_c_vs_numpy(n, solves):
 
 
 def solve_ab(n=100, solves=1000):
-    p = subprocess.run(["mpirun", "-n", "2", sys.executable, __file__, "--solve-ab", str(n),
-                        "--steps", str(solves)], env=run_env(), capture_output=True,
-                       text=True, check=True)
-    return json.loads(next(ln for ln in p.stdout.splitlines() if ln.startswith("SOLVE "))[6:])
+    return mpirun_json(2, __file__, ["--solve-ab", n, "--steps", solves], "SOLVE")
 
 
 def phases_by_ranks(n, steps):
-    env = run_env()
     out = {}
     for ranks in (1, 2):
         best = None
         for _ in range(5):  # the fastest of 5 (shared machine)
-            p = subprocess.run(["mpirun", "-n", str(ranks), sys.executable, __file__, "--phases",
-                                str(n), "--steps", str(steps)], env=env, capture_output=True,
-                               text=True, check=True)
-            line = next(ln for ln in p.stdout.splitlines() if ln.startswith("PHASES "))
-            per = json.loads(line[7:])
+            per = mpirun_json(ranks, __file__, ["--phases", n, "--steps", steps], "PHASES")
             if best is None or per["time loop"] < best["time loop"]:
                 best = per
         out[ranks] = best

@@ -30,7 +30,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from _common import peak_rss_mb, run_env, save, table  # noqa: E402
+from _common import mpirun_json, peak_rss_mb, run_env, save, table  # noqa: E402
 
 
 def one_size(n, steps, reps=3):
@@ -157,10 +157,7 @@ def sync_grains(reps=6, seconds=0.5):
 
 
 def sync_penalty():
-    p = subprocess.run(["mpirun", "-n", "2", sys.executable, __file__, "--sync"], env=run_env(),
-                       capture_output=True, text=True, check=True)
-    line = next(ln for ln in p.stdout.splitlines() if ln.startswith("SYNC "))
-    return json.loads(line[5:])
+    return mpirun_json(2, __file__, ["--sync"], "SYNC")
 
 
 def main(argv=None):
