@@ -332,6 +332,44 @@ def test_substructure_lu_solves_the_jacobian_exactly(in_c, monkeypatch):
         ksp.destroy()
 
 
+@pytest.mark.mpi
+def test_default_lu_factors_use_the_plain_triangular_solve():
+    """The dynamic solver's LU factors (one rank: of the Jacobian; several: of each
+    rank's block in the substructuring LU) use PETSc's plain triangular solve, 2-3
+    times faster here than its I-node one (solvers/static.py, plain_lu_solve), and
+    the option that selects it is not left in the options database."""
+    import tempfile
+
+    from petsc4py import PETSc
+
+    comm = MPI.COMM_WORLD
+    m, ga = _force_driven_array(comm, n=4)
+    q0 = m.create_vector()
+    m.get_state(q0)
+    ga.set_initial_state(q0)
+    for _ in range(3):
+        ga.step()
+    F = ga._sub.F if comm.size > 1 else ga._lu.getPC().getFactorMatrix()
+    with tempfile.TemporaryDirectory() as d:
+        path = f"{d}/factor.txt"
+        v = PETSc.Viewer().createASCII(path, comm=PETSc.COMM_SELF)
+        v.pushFormat(PETSc.Viewer.Format.ASCII_INFO)  # the only view of a factor
+        F.view(v)
+        v.destroy()
+        text = open(path).read()
+    assert "not using I-node routines" in text, text
+    assert not PETSc.Options().hasName("mat_no_inode")
+    # the operator itself keeps its I-nodes (the option acted on the factor only)
+    A = ga.J if comm.size == 1 else ga.J.getDiagonalBlock()
+    with tempfile.TemporaryDirectory() as d:
+        path = f"{d}/A.txt"
+        v = PETSc.Viewer().createASCII(path, comm=PETSc.COMM_SELF)
+        v.pushFormat(PETSc.Viewer.Format.ASCII_INFO)
+        A.view(v)
+        v.destroy()
+        assert "using I-node routines: found" in open(path).read()
+
+
 def test_native_solve_falls_back_when_it_cannot_be_built(monkeypatch, tmp_path):
     """No compiler (the build raises) and an empty cache: load() gives None, so the
     substructuring LU keeps its NumPy path, instead of failing the run."""

@@ -24,7 +24,8 @@ place.
 
 Options (prefix ``ancf_dyn_``): ``-ancf_dyn_rho_inf`` (default 0.9 unless given
 in Python), every ``-ancf_dyn_snes_*`` / ``-ancf_dyn_ksp_*`` / ``-ancf_dyn_pc_*``
-option (defaults: Newton, basic line search, rtol 1e-9, atol 1e-7 N, stol 1e-12, LU;
+option (defaults: Newton, basic line search, rtol 1e-9, atol 1e-7 N, stol 1e-12, LU
+with PETSc's plain triangular solve (:func:`~ancf_ufl.solvers.static.plain_lu_solve`);
 on more than one rank the substructuring LU of :mod:`ancf_ufl.solvers.substructure`).
 Modified Newton is the default at fixed steps (Jacobian rebuilt every 20 iterations and
 kept across steps; a failed step is retried with full Newton);
@@ -41,7 +42,7 @@ import time
 
 from petsc4py import PETSc
 
-from .static import ConvergenceError, create_snes, set_default_options
+from .static import ConvergenceError, create_snes, plain_lu_solve, set_default_options
 
 PREFIX = "ancf_dyn_"
 LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
@@ -133,6 +134,7 @@ class GeneralizedAlpha:
         # an exact solve: LU, or on several ranks the substructuring LU, as a PCSHELL with
         # its solve in C (set up here with each Jacobian), else as a PCPYTHON
         self._sub = None
+        self._lu = None
         if not user_pc:
             pc = self.snes.getKSP().getPC()
             if p.comm.size > 1:
@@ -146,6 +148,7 @@ class GeneralizedAlpha:
                     pc.setPythonContext(sub)
             else:
                 pc.setType("lu")
+                self._lu = self.snes.getKSP()  # factorised in _J (plain_lu_solve)
         self.t = 0.0
         self.steps = 0
         self.rejected = 0
@@ -231,6 +234,10 @@ class GeneralizedAlpha:
                    structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         if self._sub is not None:  # the shell PC's set-up: with each new Jacobian
             self._sub.setup_matrix(P)
+        elif self._lu is not None:  # the LU here, with the plain triangular solve (the
+            self._lu.setOperators(A, P)  # KSP's own set-up then finds P unchanged)
+            with plain_lu_solve():
+                self._lu.setUp()
         # K was assembled at q_alpha: dq_alpha/dx = 1-af, divided out with the residual
         return None
 

@@ -15,6 +15,7 @@ geometrically linear solution (SNES type ``ksponly``).
 
 from __future__ import annotations
 
+import contextlib
 import weakref
 
 import dolfinx.fem.petsc as fem_petsc
@@ -47,6 +48,28 @@ def set_default_options(prefix: str, defaults: dict):
     for k, v in defaults.items():
         if not opts.hasName(prefix + k):
             opts[prefix + k] = v
+
+
+@contextlib.contextmanager
+def plain_lu_solve():
+    """Factors made inside this context (PCSetUp's symbolic LU) use PETSc's plain
+    triangular solve instead of its I-node one.
+
+    The I-node solve groups rows of equal pattern; on these factors (ANCF nodes give
+    I-nodes of 3 to 4 rows) it is 2 to 3 times slower than the plain one: 100-SLE
+    Jacobian, 4800 rows, 110656 factor nonzeros, 210-290 us per solve against 70-110
+    (``-log_view`` of ``ancf-ufl run``: MatSolve 0.12-0.24 s against 0.067-0.070 s
+    for its 496 solves). The factorisation costs the same. Only the factor's
+    solve changes; a user's ``-mat_no_inode`` (or its absence) elsewhere is kept."""
+    opts = PETSc.Options()
+    if opts.hasName("mat_no_inode"):
+        yield
+        return
+    opts["mat_no_inode"] = None
+    try:
+        yield
+    finally:
+        del opts["mat_no_inode"]
 
 
 def create_snes(comm, prefix, owner, b, A):

@@ -38,6 +38,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import native
+from .static import plain_lu_solve
 
 
 class SubstructureLU:
@@ -226,7 +227,8 @@ class SubstructureLU:
             if self.k:  # the coupling blocks first: the ranks meet right after assembly,
                 self._fill_U(P, comm)  # then factorise at their own pace
         self.ksp.setOperators(D)
-        self.ksp.setUp()  # numeric factorisation (the symbolic one is kept)
+        with plain_lu_solve():  # (the symbolic factorisation, the first time, reads it)
+            self.ksp.setUp()  # numeric factorisation (the symbolic one is kept)
         self.F = self.ksp.getPC().getFactorMatrix()
         if comm.size == 1 or self.k == 0:
             self._native(comm, local_only=True)
