@@ -594,6 +594,9 @@ class BeamModel:
             for c in range(len(self.cell_bar)):  # same local numbering, extra ghosts appended
                 assert np.array_equal(W.dofmap.cell_dofs(c), self.V.dofmap.cell_dofs(c))
             self._qw = fem.Function(W)
+            import dolfinx_mpc.cpp
+
+            self._mpc_assemble = dolfinx_mpc.cpp.mpc.assemble_vector
         self.W = self.V if self.mpc is None else self.mpc.function_space
         self.n_owned = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
         self._n_local = len(self.q.x.array)  # owned + V's ghosts
@@ -748,6 +751,38 @@ class BeamModel:
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         b.axpy(-float(self.load_factor.value), self.point_forces)
         fem_petsc.set_bc(b, self.bcs, alpha=0.0)
+
+    def assemble_stage_residual(self, a: float, x: PETSc.Vec, c: float, y: PETSc.Vec,
+                                b: PETSc.Vec, form):
+        """b = C^T (f(q) - lambda f_ext) at q = a x + c y (the stage of a time integrator)
+        for the residual form ``form``, with the rows of Dirichlet DOFs as assembled: the
+        caller overwrites them (GeneralizedAlpha: x - g). The same numbers as
+        :meth:`assemble_residual` of a x + c y, in a third of its Python calls (the
+        combination is written straight into the function the forms read, b is zeroed
+        once): it runs 3 to 4 times per time step, and each small call between the
+        heavy C work costs microseconds to tens of them. One exchange each way."""
+        if self.mpc is None:
+            v = self.q.x.petsc_vec
+            v.axpby(a, 0.0, x)  # owned entries (beta = 0: x only, whatever v held)
+            v.axpy(c, y)
+            self.q.x.scatter_forward()
+        else:
+            qw = self._qw
+            v = qw.x.petsc_vec
+            v.axpby(a, 0.0, x)
+            v.axpy(c, y)
+            qw.x.scatter_forward()  # the one exchange: ghost masters
+            self._backsubstitute(qw.x.array)
+            self.q.x.array[:] = qw.x.array[:self._n_local]
+        with b.localForm() as bl:
+            bl.set(0.0)
+            if self.mpc is None:
+                fem.assemble_vector(bl.array_w, form)
+            else:
+                # the C++ call (dolfinx_mpc's wrapper would zero b again)
+                self._mpc_assemble(bl.array_w, form._cpp_object, self.mpc._cpp_object)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        b.axpy(-float(self.load_factor.value), self.point_forces)
 
     def assemble_tangent(self, x: PETSc.Vec, A: PETSc.Mat, form=None):
         """A = C^T K(x) C, identity on the rows and columns of constrained DOFs (``form``:

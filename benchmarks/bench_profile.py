@@ -1,8 +1,8 @@
 """Where the time of a step goes: the 3-SLE and 100-SLE arrays (2 elements per bar).
 
 cProfile over a short force-driven deployment; the time in the Python callbacks of the
-Newton solves (set_state = copy + MPC back-substitution, residual and Jacobian assembly
-with the MPC condensation) is split from the rest of the SNES solve (the LU
+Newton solves (residual assembly with the stage and the MPC back-substitution, Jacobian
+assembly with the MPC condensation) is split from the rest of the SNES solve (the LU
 factorisation and solves, in C). Writes benchmarks/results/profile.json.
 
 Then the same parts with the defaults (modified Newton; on 2 ranks the substructuring
@@ -26,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import mpirun_json, save, table  # noqa: E402
 
 PARTS = {
-    "set_state (copy, MPC back-substitution)": ("model.py", "set_state"),
-    "residual assembly (C^T f)": ("model.py", "assemble_residual"),
+    "residual assembly (stage, MPC back-substitution, C^T f)": ("model.py",
+                                                                "assemble_stage_residual"),
     "Jacobian assembly (C^T K C)": ("model.py", "assemble_tangent"),
     "SNES solve, all": ("dynamic.py", "step"),
 }
@@ -52,7 +52,7 @@ def profile(n, steps):
             if fname.endswith(f) and func == fn:
                 cum[label] = cum.get(label, 0.0) + ct
     step = cum.get("SNES solve, all", 0.0)
-    callbacks = sum(cum.get(k, 0.0) for k in list(PARTS)[1:3])
+    callbacks = sum(cum.get(k, 0.0) for k in list(PARTS)[:2])
     per = {k: 1e3 * v / res["steps"] for k, v in cum.items()}
     per["of which: LU and the rest of SNES (C)"] = 1e3 * max(step - callbacks, 0.0) / res["steps"]
     del PETSc.Options()["ancf_dyn_snes_lag_jacobian"]
@@ -61,7 +61,8 @@ def profile(n, steps):
 
 PHASES = {  # label: (module, class, method), timed by wrapping
     "residual callback (all)": ("ancf_ufl.solvers.dynamic", "GeneralizedAlpha", "_F"),
-    "of which: residual assembly (C^T f)": ("ancf_ufl.model", "BeamModel", "assemble_residual"),
+    "of which: residual assembly (C^T f)": ("ancf_ufl.model", "BeamModel",
+                                            "assemble_stage_residual"),
     "Jacobian assembly (C^T K C)": ("ancf_ufl.model", "BeamModel", "assemble_tangent"),
     "substructuring LU set-up (2 ranks)": ("ancf_ufl.solvers.substructure", "SubstructureLU",
                                            "setup_matrix"),

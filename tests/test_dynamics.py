@@ -346,3 +346,54 @@ def test_prescribed_acceleration_equals_gravity(case):
     assert yg[0] < -0.01  # the soft bar sags by centimetres: a real test
     assert np.allclose(ym, yg, rtol=0, atol=1e-9)
     assert np.allclose(vm, vg, rtol=0, atol=1e-7)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("case", ["classical", "triangle"])
+def test_stage_residual_equals_the_composed_one(case):
+    """The residual callback's one-call path (BeamModel.assemble_stage_residual: the
+    stage written into the forms' function, b zeroed once) gives the numbers of the
+    composed path it replaced (stage vector, assemble_residual, constraint rows):
+    a bar without joints, and a triangle whose constraint rows carry prescribed
+    motions (affine rows)."""
+    from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
+    from ancf_ufl.solvers import BeamProblem
+
+    P = [(0.0, 0.0), (1.0, 0.0), (0.5, 0.8)]
+    if case == "triangle":
+        bars = [Bar(P[0], P[1], 2), Bar(P[1], P[2], 2, element="classical"), Bar(P[2], P[0], 2)]
+    else:
+        bars = [Bar(P[0], P[1], 3)]
+    m = BeamModel(bars, "nonlocking" if case == "triangle" else case, TABLE1,
+                  RectangularSection(0.02, 0.02), gravity=(0.0, -9.81))
+    if case == "triangle":
+        for j in ((0, 1.0, 1, 0.0), (1, 1.0, 2, 0.0), (2, 1.0, 0, 0.0)):
+            m.join([j[:2], j[2:]])
+    for fr in (0.0, 1.0):
+        m.prescribe(0, fr, 1, lambda t: 0.3 * t * t)
+    m.pin(0, 0.0)
+    p = BeamProblem(m)
+    ga = GeneralizedAlpha(p, dt=1e-3)
+    q0 = m.create_vector()
+    m.get_state(q0)
+    ga.set_initial_state(q0)
+    for _ in range(3):
+        ga.step()
+    if case == "triangle":  # the MPC path, with affine rows
+        assert m.mpc is not None and m._affine.active
+    else:  # no joints: the path without an MPC
+        assert m.mpc is None
+    x = ga.q.copy()
+    x.axpy(1e-3, ga.v)
+    x.axpy(0.1, ga.q)  # far from equilibrium: every term of the residual counts
+    fast, ref = m.create_vector(), m.create_vector()
+    ga._F(None, x, fast)
+    assert ga._stage_residual is not None
+    # the composed path, as before the one-call one
+    ga._stage(x)
+    p.residual(ga.qa, ga.t + (1 - ga.af) * ga.dt, ref)
+    ref.scale(1.0 / (1 - ga.af))
+    p.constrain(x, ga.t + ga.dt, ref)
+    assert ref.norm() > 1.0
+    ref.axpy(-1.0, fast)
+    assert ref.norm() <= 1e-13 * fast.norm()

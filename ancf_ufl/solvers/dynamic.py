@@ -115,6 +115,8 @@ class GeneralizedAlpha:
         # BeamProblem assembles the inertia inside its residual and tangent (set_inertia
         # per step); other problems give M, and the residual adds M a
         self._forms = bool(getattr(p, "inertia_in_forms", False))
+        # the residual at the stage a x + c q_n in one call, where the problem has it
+        self._stage_residual = getattr(p, "stage_residual", None) if self._forms else None
         self._drives = bool(getattr(p, "has_drives", False))
         self.g = p.create_vector() if self._forms else None
         # the Newton iterate needs its prescribed values only: the residual completes its
@@ -216,6 +218,12 @@ class GeneralizedAlpha:
             self.tmp.scale(1.0 / (b * h * h))
 
     def _F(self, snes, x, F):
+        if self._stage_residual is not None:  # the problem forms the stage itself
+            af, t = self.af, self.t + (1 - self.af) * self.dt
+            self._stage_residual(1 - af, x, af, self.q, t, F)
+            F.scale(1.0 / (1 - af))
+            self.p.constrain(x, self.t + self.dt, F)
+            return
         self._stage(x)
         F.set(0.0)
         self.p.residual(self.qa, self.t + (1 - self.af) * self.dt, F)
@@ -461,6 +469,13 @@ class BeamProblem:
         self.model.load_factor.value = float(self.load(t))
         self.model.set_time(t)
         self.model.assemble_residual(x, b, self._residual)
+
+    def stage_residual(self, a, x, c, y, t, b):
+        """The residual at the stage q = a x + c y (time t), Dirichlet rows as assembled
+        (the integrator's constrain() overwrites them): BeamModel.assemble_stage_residual."""
+        self.model.load_factor.value = float(self.load(t))
+        self.model.set_time(t)
+        self.model.assemble_stage_residual(a, x, c, y, b, self._residual)
 
     def tangent(self, x, t, A):
         """K(x) + c M (condensed)."""
