@@ -145,6 +145,22 @@ def phases(n, steps):
         print("PHASES " + json.dumps(per))
 
 
+def _jacobian_at_rest(n):
+    """The integrator of a force-driven n-SLE array (2 elements per bar, dt = 1e-3) with
+    its Jacobian assembled at rest: (integrator, state x, two work vectors F, y)."""
+    from ancf_ufl.solvers.dynamic import BeamProblem, GeneralizedAlpha
+    from ancf_ufl.structures import ScissorArray
+
+    arr = ScissorArray(n=n, elements_per_bar=2)
+    arr.drive_force(-0.1)
+    m = arr.model
+    ga = GeneralizedAlpha(BeamProblem(m), 1e-3)
+    x, F, y = m.create_vector(), m.create_vector(), m.create_vector()
+    m.get_state(x)
+    ga._J(None, x, ga.J, ga.J)
+    return ga, x, F, y
+
+
 def solve_c_vs_numpy(n, solves):
     """Run under mpirun -n 2: the substructuring LU's solve three ways, alternately on
     the same Jacobian, each after a residual evaluation as in Newton's iterations (which
@@ -155,18 +171,10 @@ def solve_c_vs_numpy(n, solves):
     from petsc4py import PETSc
 
     from ancf_ufl.solvers import native
-    from ancf_ufl.solvers.dynamic import BeamProblem, GeneralizedAlpha
     from ancf_ufl.solvers.substructure import SubstructureLU
-    from ancf_ufl.structures import ScissorArray
 
     comm = MPI.COMM_WORLD
-    arr = ScissorArray(n=n, elements_per_bar=2)
-    arr.drive_force(-0.1)
-    m = arr.model
-    ga = GeneralizedAlpha(BeamProblem(m), 1e-3)
-    x, F, y = m.create_vector(), m.create_vector(), m.create_vector()
-    m.get_state(x)
-    ga._J(None, x, ga.J, ga.J)
+    ga, x, F, y = _jacobian_at_rest(n)
     lib = native.load(comm)
     ksps = {}
     for kind in ("C shell", "C in PCPYTHON", "NumPy in PCPYTHON"):
@@ -196,6 +204,52 @@ def solve_c_vs_numpy(n, solves):
     out = {k: max(comm.allgather(1e6 * v / solves)) for k, v in t.items()}
     if comm.rank == 0:
         print("SOLVE " + json.dumps(out))
+
+
+def this_sessions_paths(n=100, calls=1000, reps=3):
+    """One rank, alternately on the same state (each after a residual, as in Newton's
+    iterations): an LU solve of the generalized-alpha Jacobian with PETSc's I-node
+    triangular solve and with the plain one (the default, solvers/static.py
+    plain_lu_solve); and the residual callback through BeamModel.assemble_stage_residual
+    (the default) and through the composed path it replaced (stage vector,
+    assemble_residual). us per call, the fastest of ``reps`` rounds."""
+    from petsc4py import PETSc
+
+    from ancf_ufl.solvers.static import plain_lu_solve
+
+    ga, x, F, y = _jacobian_at_rest(n)
+    ksps = {}
+    for kind in ("LU solve, I-node", "LU solve, plain (default)"):
+        ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+        ksp.setOperators(ga.J)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        if "plain" in kind:
+            with plain_lu_solve():
+                ksp.setUp()
+        else:
+            ksp.setUp()
+        ksps[kind] = ksp
+    fast = ga._stage_residual
+    best = {}
+    for _ in range(reps):
+        t = dict.fromkeys([*ksps, "residual, one call (default)", "residual, composed"], 0.0)
+        for i in range(calls):
+            for kind, ksp in ksps.items():
+                ga._F(None, x, F)
+                t0 = time.perf_counter()
+                ksp.solve(F, y)
+                t[kind] += time.perf_counter() - t0
+            order = (("residual, one call (default)", fast), ("residual, composed", None))
+            for kind, path in order if i % 2 else order[::-1]:  # each first half the time
+                ga._stage_residual = path
+                t0 = time.perf_counter()
+                ga._F(None, x, F)
+                t[kind] += time.perf_counter() - t0
+        ga._stage_residual = fast
+        for k, v in t.items():
+            best[k] = min(best.get(k, float("inf")), 1e6 * v / calls)
+    return best
 
 
 def solve_ab(n=100, solves=1000):
@@ -247,6 +301,11 @@ def main(argv=None):
           "each (fastest of 3 runs of 1000 each)", ["solve", "us"], [[k, v] for k, v in ab.items()],
           ["42s", "12.1f"])
     out["mpi_solve_c_vs_numpy"] = ab
+    paths = this_sessions_paths()
+    table("100-SLE array, 1 rank: an LU solve and a residual evaluation, the default and "
+          "the path it replaced (us, alternating, fastest of 3 rounds of 1000)",
+          ["call", "us"], [[k, v] for k, v in paths.items()], ["42s", "12.1f"])
+    out["serial_paths"] = paths
     out["mpi_phases"] = ph
     save("profile", out)
 

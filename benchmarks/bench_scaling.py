@@ -179,9 +179,16 @@ def main(argv=None):
           ["12d", "12d", "12.2f", "12.3f", "12.3f", "12.2f", "12.3f", "12.0f"])
     ns = np.array([r["n"] for r in rows], float)
     ms = np.array([r["ms_per_step"] for r in rows])
-    slope = float(np.polyfit(np.log(ns[ns >= 10]), np.log(ms[ns >= 10]), 1)[0]) if (ns >= 10).sum() > 1 else float("nan")
-    print(f"growth exponent of the time per step (n >= 10): {slope:.2f} (1 = linear)\n")
-    out = {"sizes": rows, "growth_exponent": slope}
+    def exponent(n_min):  # of t ~ n^e, fitted over the sizes n >= n_min
+        sel = ns >= n_min
+        return float(np.polyfit(np.log(ns[sel]), np.log(ms[sel]), 1)[0]) if sel.sum() > 1 \
+            else float("nan")
+    # the time per step is a + b n: a fixed part per step (Python, the callbacks' calls)
+    # flattens the small sizes, so the growth is read where b n dominates too (n >= 30)
+    slope, slope30 = exponent(10), exponent(30)
+    print(f"growth exponent of the time per step: {slope:.2f} for n >= 10, {slope30:.2f} for "
+          "n >= 30 (1 = linear)\n")
+    out = {"sizes": rows, "growth_exponent": slope, "growth_exponent_30": slope30}
     # MPI: 1 and 2 ranks with the default solver (the substructuring LU on 2 ranks) and
     # 2 ranks with MUMPS (the former default); each run --reps times, alternating, since
     # the time of a run varies by up to 2x on these shared machines: the minimum counts.

@@ -85,8 +85,9 @@ def main():
         L.append(f"| {r['n']} | {r['dofs']} | {r['setup_s']:.2f} | {r['ms_per_step']:.3f} | "
                  f"{r['ms_per_step_total']:.3f} | {r['newton_per_step']:.2f} | "
                  f"{r['ms_per_step_lag']:.3f} | {r['peak_mb']:.0f} |")
-    L += ["", f"Growth exponent of the time per step for n >= 10: {sc['growth_exponent']:.2f} "
-          "(1 is linear).", "",
+    L += ["", f"Growth exponent of the time per step (t ~ n^e, full Newton): {sc['growth_exponent']:.2f} "
+          f"for n >= 10, {sc.get('growth_exponent_30', float('nan')):.2f} for n >= 30 (1 is linear; "
+          "a fixed cost per step, the same at every size, flattens the small sizes).", "",
           "## MPI: 1 and 2 ranks", "",
           "`mpirun -n 1` and `-n 2` of `ancf-ufl run` (2 elements per bar, the defaults: on 2",
           "ranks the substructuring LU of `ancf_ufl/solvers/substructure.py`; MUMPS, the former",
@@ -161,7 +162,7 @@ def main():
     if prof_path.exists():
         prof = json.loads(prof_path.read_text())
         ph = prof.pop("mpi_phases", None)
-        for k in ("mpi_exchanges", "mpi_solve_c_vs_numpy"):  # quoted in the MPI section
+        for k in ("mpi_exchanges", "mpi_solve_c_vs_numpy", "serial_paths"):  # quoted below
             prof.pop(k, None)
         L += ["## Where a step goes (`benchmarks/bench_profile.py`, cProfile, full Newton)", "",
               "| part | " + " | ".join(f"{n} SLEs (ms/step)" for n in prof) + " |",
@@ -218,8 +219,10 @@ def main():
                  sc["mpi"]["speedup"] >= 1.6))
     rows.append(("MPI positions equal serial within 1e-10", f"{sc['mpi']['max_position_diff']:.1e} m",
                  sc["mpi"]["max_position_diff"] < 1e-10))
-    rows.append(("cost linear in n", f"exponent {sc['growth_exponent']:.2f}",
-                 abs(sc["growth_exponent"] - 1) < 0.2))
+    e30 = sc.get("growth_exponent_30", float("nan"))
+    rows.append(("cost grows linearly in n (no faster)",
+                 f"exponent {sc['growth_exponent']:.2f} (n >= 10), {e30:.2f} (n >= 30)",
+                 sc["growth_exponent"] <= 1.2 and e30 <= 1.2))
     rows.append(("warm start < 1 s before the first step", f"{sc['time_to_first_step_warm']:.2f} s",
                  sc["time_to_first_step_warm"] < 1.0))
     L += ["## What each change gained (the numbers above)", ""]
@@ -244,6 +247,19 @@ def main():
                  f"{ab['C in PCPYTHON']:.0f} for the same C inside the PCPYTHON and "
                  f"{ab['NumPy in PCPYTHON']:.0f} for the NumPy version (`bench_profile.py`, "
                  "alternating, each after a residual).")
+    sp = prof_all.get("serial_paths")
+    if sp and "LU solve, I-node" in sp:
+        L.append("- LU factors with PETSc's plain triangular solve instead of its I-node one "
+                 "(`plain_lu_solve` in `ancf_ufl/solvers/static.py`; the I-nodes of these "
+                 "factors have 3-4 rows): one LU solve of the 100-SLE Jacobian on 1 rank "
+                 f"{sp['LU solve, plain (default)']:.0f} us against {sp['LU solve, I-node']:.0f} "
+                 "with I-nodes; the factors of the substructuring LU on 2 ranks have it too.")
+        L.append("- The residual callback in one call (`BeamModel.assemble_stage_residual`: "
+                 "the stage written into the function the forms read, b zeroed once): "
+                 f"{sp['residual, one call (default)']:.0f} us per evaluation against "
+                 f"{sp['residual, composed']:.0f} for the composed path before it (100 SLEs, "
+                 "1 rank).")
+        L.append("  (`bench_profile.py`, alternating on the same state, each after a residual.)")
     L += ["- Start-up: see above (UCX hooks, TCP transport, .pyc files).", ""]
     L += ["## Targets (issue 7)", "", "| target | measured | met |", "|---|---|---|"]
     L += [f"| {a} | {b} | {'yes' if c else '**no**'} |" for a, b, c in rows]

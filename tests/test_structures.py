@@ -336,20 +336,27 @@ def test_substructure_lu_solves_the_jacobian_exactly(in_c, monkeypatch):
 def test_default_lu_factors_use_the_plain_triangular_solve():
     """The dynamic solver's LU factors (one rank: of the Jacobian; several: of each
     rank's block in the substructuring LU) use PETSc's plain triangular solve, 2-3
-    times faster here than its I-node one (solvers/static.py, plain_lu_solve), and
-    the option that selects it is not left in the options database."""
+    times faster here than its I-node one (solvers/static.py, plain_lu_solve), still
+    after the numeric refactorisations of full Newton, and the option that selects it
+    is not left in the options database."""
     import tempfile
 
     from petsc4py import PETSc
 
     comm = MPI.COMM_WORLD
-    m, ga = _force_driven_array(comm, n=4)
+    opts = PETSc.Options()
+    opts["ancf_dyn_snes_lag_jacobian"] = 1  # full Newton: factorised anew every iteration
+    try:
+        m, ga = _force_driven_array(comm, n=4)
+    finally:
+        del opts["ancf_dyn_snes_lag_jacobian"]
     q0 = m.create_vector()
     m.get_state(q0)
     ga.set_initial_state(q0)
     for _ in range(3):
         ga.step()
-    F = ga._sub.F if comm.size > 1 else ga._lu.getPC().getFactorMatrix()
+    assert ga.newton_iterations >= 3  # as many factorisations
+    F = ga._sub.F if comm.size > 1 else ga.snes.getKSP().getPC().getFactorMatrix()
     with tempfile.TemporaryDirectory() as d:
         path = f"{d}/factor.txt"
         v = PETSc.Viewer().createASCII(path, comm=PETSc.COMM_SELF)

@@ -150,7 +150,7 @@ class GeneralizedAlpha:
                     pc.setPythonContext(sub)
             else:
                 pc.setType("lu")
-                self._lu = self.snes.getKSP()  # factorised in _J (plain_lu_solve)
+                self._lu = self.snes.getKSP()  # first factorised in _J (plain_lu_solve)
         self.t = 0.0
         self.steps = 0
         self.rejected = 0
@@ -242,10 +242,11 @@ class GeneralizedAlpha:
                    structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         if self._sub is not None:  # the shell PC's set-up: with each new Jacobian
             self._sub.setup_matrix(P)
-        elif self._lu is not None:  # the LU here, with the plain triangular solve (the
-            self._lu.setOperators(A, P)  # KSP's own set-up then finds P unchanged)
-            with plain_lu_solve():
+        elif self._lu is not None:  # the first LU here, with the plain triangular solve
+            self._lu.setOperators(A, P)  # (the KSP's own set-up then finds P unchanged;
+            with plain_lu_solve():  # later factorisations keep the symbolic one's choice)
                 self._lu.setUp()
+            self._lu = None
         # K was assembled at q_alpha: dq_alpha/dx = 1-af, divided out with the residual
         return None
 
