@@ -166,7 +166,7 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--sizes", default="3,10,30,100,300")
     p.add_argument("--mpi-sizes", default="100,300")
-    p.add_argument("--reps", type=int, default=5)
+    p.add_argument("--reps", type=int, default=7)
     args = p.parse_args(argv)
     if args.sync:
         return sync_grains()
