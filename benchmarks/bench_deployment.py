@@ -7,9 +7,9 @@ Error: the largest distance of a4 (pendulum: the tip) from a converged reference
 the output times (every 0.1 s, up to t_end); cost: wall time of the time loop (SNES
 solves) and of the whole run. Knobs: elements per bar, dt, rho_inf, element type,
 Poisson treatment, modified Newton (Jacobian lagging), and the rigid model; each setting
-is run --reps times and the fastest run counts (timings vary up to 2x here). Prints a
-table per structure, the settings on the error-cost front, and writes
-benchmarks/results/deployment.json and benchmarks/results/front.png.
+is run --reps times, in rounds over all settings, and the fastest run counts (timings
+vary up to 2x here). Prints a table per structure, the settings on the error-cost front,
+and writes benchmarks/results/deployment.json and benchmarks/results/front.png.
 
 Run:  scripts/inenv python3 benchmarks/bench_deployment.py [--t-end 11.0] [--quick] [--reps 3]
 """
@@ -83,6 +83,18 @@ def pendulum_run(nel=4, dt=1e-3, rho_inf=0.9, element="nonlocking", lag=False, t
             ga.newton_iterations)
 
 
+def round_robin(settings, reps, run):
+    """``run(setting)`` ``reps`` times for each setting, in rounds over all settings (not
+    reps runs of one setting in a row): a slow phase of this shared machine then falls on
+    one run of several settings, and the fastest run of each still counts. Returns the
+    runs of each setting, in the order of ``settings``."""
+    runs = [[] for _ in settings]
+    for _ in range(max(1, reps)):
+        for i, st in enumerate(settings):
+            runs[i].append(run(st))
+    return runs
+
+
 def front_of(data):
     """Indices on the error-cost front (by total wall time), fastest first."""
     front, best = [], math.inf
@@ -105,8 +117,8 @@ def pendulum_sweep(reps):
                 dict(nel=4, element="classical"), dict(nel=8, element="classical"),
                 dict(nel=4, lag=True), dict(nel=8, lag=True)]
     rows, data = [], []
-    for st in settings:
-        runs = [pendulum_run(t_end=t_end, times=times, **st) for _ in range(max(1, reps))]
+    every = round_robin(settings, reps, lambda st: pendulum_run(t_end=t_end, times=times, **st))
+    for st, runs in zip(settings, every):
         tip, _, _, steps, newton = runs[0]
         err = float(np.linalg.norm(tip - ref, axis=1).max())
         kw = {"nel": 4, "dt": 1e-3, "rho_inf": 0.9, "element": "nonlocking", "lag": False, **st}
@@ -151,8 +163,8 @@ def main(argv=None):
     if args.quick:
         settings = settings[:2]
     rows, data = [], []
-    for s in settings:
-        runs = [scissor_run(t_end=t_end, times=times, **s) for _ in range(max(1, args.reps))]
+    every = round_robin(settings, args.reps, lambda s: scissor_run(t_end=t_end, times=times, **s))
+    for s, runs in zip(settings, every):
         h, _, _, steps, newton = runs[0]  # the same numbers each time; the time varies
         solve = min(r[1] for r in runs)
         total = min(r[2] for r in runs)
