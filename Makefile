@@ -36,6 +36,7 @@ demos: $(ENVDEP)
 
 bench: $(ENVDEP)
 	$(PY) benchmarks/bench_deployment.py
+	$(PY) benchmarks/bench_cores.py
 	$(PY) benchmarks/bench_scaling.py
 	$(PY) benchmarks/bench_profile.py
 	$(PY) benchmarks/report.py

@@ -115,6 +115,14 @@ def main():
                      f"ms/step, against {m['alone_ms_per_step_min']:.3f} for {m['n']} SLEs "
                      f"alone: ceiling {m['speedup_ceiling']:.2f} (measured "
                      f"{m['speedup']:.2f}).")
+    cores_path = HERE / "results" / "cores.json"
+    if cores_path.exists():  # benchmarks/bench_cores.py: are the two cores alike?
+        cores = json.loads(cores_path.read_text())
+        L += ["", "The two cores (`benchmarks/bench_cores.py`: the same work pinned to each "
+              "CPU in alternating rounds; ms, fastest / median of each round): " + "; ".join(
+                  f"CPU {c}: " + ", ".join(f"{r['min']:.2f} / {r['median']:.2f}" for r in rs)
+                  for c, rs in cores.items()) + ". A 2-rank run waits at each exchange for "
+              "the slower one.", ""]
     sp = sc.get("sync_penalty")
     prof_path = HERE / "results" / "profile.json"
     prof_all = json.loads(prof_path.read_text()) if prof_path.exists() else {}
