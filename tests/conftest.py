@@ -33,3 +33,19 @@ def run_script(args, cwd=None, timeout=900):
     """Run a demo or CLI as a user would; returns CompletedProcess (text)."""
     return subprocess.run([sys.executable, *map(str, args)], cwd=cwd or ROOT, env=script_env(),
                           capture_output=True, text=True, timeout=timeout)
+
+
+def matrix_info(A) -> str:
+    """PETSc's ASCII_INFO view of a sequential matrix (a factor's only view) as text:
+    whether it uses the I-node routines, its nonzeros."""
+    import tempfile
+
+    from petsc4py import PETSc
+
+    with tempfile.TemporaryDirectory() as d:
+        path = f"{d}/info.txt"
+        v = PETSc.Viewer().createASCII(path, comm=PETSc.COMM_SELF)
+        v.pushFormat(PETSc.Viewer.Format.ASCII_INFO)
+        A.view(v)
+        v.destroy()
+        return open(path).read()

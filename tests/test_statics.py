@@ -9,6 +9,8 @@ from ancf_ufl import TABLE1, Bar, BeamModel, ConvergenceError, Material, Rectang
 from ancf_ufl import StaticSolver
 from ancf_ufl import analytic as an
 
+from .conftest import matrix_info
+
 SEC = RectangularSection(0.02, 0.02)
 EI = TABLE1.E * SEC.I
 
@@ -185,3 +187,22 @@ def test_per_bar_element_types(nel, linear):
     assert np.allclose(_tip(mixed, 1) - [0, 1], pure["nonlocking"], rtol=1e-9, atol=1e-12)
     if linear and nel == 1:
         assert _tip(mixed, 0)[1] == pytest.approx(-0.093775, rel=1e-6)  # Table 2, locked
+
+
+def test_static_lu_uses_the_plain_triangular_solve():
+    """The static solver's LU (one rank) uses PETSc's plain triangular solve too, after the
+    refactorisations of a load-stepped nonlinear solve, with the same answer as before:
+    the large-deflection cantilever against the elastica (as in
+    test_elastica_large_deflection), and the option is not left set."""
+    from petsc4py import PETSc
+
+    k = 1.0
+    m, s = cantilever("nonlocking", 8, k * EI, linear=False)
+    assert sum(s.iterations) >= 3  # as many factorisations
+    F = s.snes.getKSP().getPC().getFactorMatrix()
+    assert "not using I-node routines" in matrix_info(F)
+    assert not PETSc.Options().hasName("mat_no_inode")
+    r = m.value(0, 1.0)
+    v_ref, u_ref = an.elastica_cantilever(k)
+    assert -r[1] == pytest.approx(v_ref, rel=5e-4)
+    assert 1 - r[0] == pytest.approx(u_ref, rel=1e-3)

@@ -12,6 +12,8 @@ from ancf_ufl.rigid import RigidScissorArray, prescribed_kinematics, smooth_step
 from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
 from ancf_ufl.structures import PAPER_SECTION, ScissorArray, deploy
 
+from .conftest import matrix_info
+
 STEEL = Material(E=152e9, nu=0.3, rho=8026.0)
 
 
@@ -339,8 +341,6 @@ def test_default_lu_factors_use_the_plain_triangular_solve():
     times faster here than its I-node one (solvers/static.py, plain_lu_solve), still
     after the numeric refactorisations of full Newton, and the option that selects it
     is not left in the options database."""
-    import tempfile
-
     from petsc4py import PETSc
 
     comm = MPI.COMM_WORLD
@@ -357,24 +357,12 @@ def test_default_lu_factors_use_the_plain_triangular_solve():
         ga.step()
     assert ga.newton_iterations >= 3  # as many factorisations
     F = ga._sub.F if comm.size > 1 else ga.snes.getKSP().getPC().getFactorMatrix()
-    with tempfile.TemporaryDirectory() as d:
-        path = f"{d}/factor.txt"
-        v = PETSc.Viewer().createASCII(path, comm=PETSc.COMM_SELF)
-        v.pushFormat(PETSc.Viewer.Format.ASCII_INFO)  # the only view of a factor
-        F.view(v)
-        v.destroy()
-        text = open(path).read()
+    text = matrix_info(F)
     assert "not using I-node routines" in text, text
     assert not PETSc.Options().hasName("mat_no_inode")
     # the operator itself keeps its I-nodes (the option acted on the factor only)
     A = ga.J if comm.size == 1 else ga.J.getDiagonalBlock()
-    with tempfile.TemporaryDirectory() as d:
-        path = f"{d}/A.txt"
-        v = PETSc.Viewer().createASCII(path, comm=PETSc.COMM_SELF)
-        v.pushFormat(PETSc.Viewer.Format.ASCII_INFO)
-        A.view(v)
-        v.destroy()
-        assert "using I-node routines: found" in open(path).read()
+    assert "using I-node routines: found" in matrix_info(A)
 
 
 def test_native_solve_falls_back_when_it_cannot_be_built(monkeypatch, tmp_path):

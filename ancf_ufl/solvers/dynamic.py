@@ -42,7 +42,8 @@ import time
 
 from petsc4py import PETSc
 
-from .static import ConvergenceError, create_snes, plain_lu_solve, set_default_options
+from .static import (ConvergenceError, create_snes, factorise_with_plain_solve,
+                     set_default_options)
 
 PREFIX = "ancf_dyn_"
 LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
@@ -243,9 +244,7 @@ class GeneralizedAlpha:
         if self._sub is not None:  # the shell PC's set-up: with each new Jacobian
             self._sub.setup_matrix(P)
         elif self._lu is not None:  # the first LU here, with the plain triangular solve
-            self._lu.setOperators(A, P)  # (the KSP's own set-up then finds P unchanged;
-            with plain_lu_solve():  # later factorisations keep the symbolic one's choice)
-                self._lu.setUp()
+            factorise_with_plain_solve(self._lu, A, P)
             self._lu = None
         # K was assembled at q_alpha: dq_alpha/dx = 1-af, divided out with the residual
         return None

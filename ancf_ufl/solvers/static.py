@@ -8,7 +8,8 @@ the load factor reached (the last converged state stays in ``model.q``).
 Every SNES/KSP setting comes from the PETSc options database under the
 prefix ``ancf_static_`` (e.g. ``-ancf_static_snes_rtol 1e-12``,
 ``-ancf_static_snes_monitor``). Defaults: Newton with a basic line search,
-``snes_rtol=1e-10``, ``snes_atol=1e-9``, ``snes_stol=1e-12``, ``snes_max_it=30``, direct LU.
+``snes_rtol=1e-10``, ``snes_atol=1e-9``, ``snes_stol=1e-12``, ``snes_max_it=30``, direct LU
+(on one rank with PETSc's plain triangular solve, :func:`plain_lu_solve`).
 ``linear=True`` does one Newton step from the reference configuration: the
 geometrically linear solution (SNES type ``ksponly``).
 """
@@ -72,6 +73,16 @@ def plain_lu_solve():
         del opts["mat_no_inode"]
 
 
+def factorise_with_plain_solve(ksp, A, P):
+    """The LU of ``ksp`` set up now, inside :func:`plain_lu_solve` (call it with the first
+    Jacobian, from the Jacobian callback): the symbolic factorisation fixes the plain
+    triangular solve, later numeric ones keep it, and the KSP's own set-up right after
+    finds P unchanged (no second factorisation)."""
+    ksp.setOperators(A, P)
+    with plain_lu_solve():
+        ksp.setUp()
+
+
 def create_snes(comm, prefix, owner, b, A):
     """A SNES under ``prefix`` calling owner._F(snes, x, b) and owner._J(snes, x, A, P).
 
@@ -106,6 +117,12 @@ class StaticSolver:
         self.snes.setFromOptions()
         if linear:
             self.snes.setType("ksponly")
+        # the LU (one rank, PETSc's own) with the plain triangular solve: set up with the
+        # first Jacobian (factorise_with_plain_solve)
+        pc = self.snes.getKSP().getPC()
+        plain = model.comm.size == 1 and pc.getType() == "lu" and \
+            pc.getFactorSolverType() in (None, "petsc")
+        self._lu = self.snes.getKSP() if plain else None
         self.iterations = []  # Newton iterations per accepted load step
         self._bc_target = model.bc_values.x.array.copy()
 
@@ -115,6 +132,9 @@ class StaticSolver:
 
     def _J(self, snes, x, A, P):
         self.model.assemble_tangent(x, A)
+        if self._lu is not None:
+            factorise_with_plain_solve(self._lu, A, P)
+            self._lu = None
 
     def _newton(self, lam) -> bool:
         m = self.model
