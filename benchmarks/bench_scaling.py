@@ -2,8 +2,8 @@
 
 For n in (3, 10, 30, 100, 300): set-up time, time per step of the time loop, Newton
 iterations per step, peak memory (this process); a short force-driven deployment of
---steps steps with dt = 1e-3, the fastest of 3 runs. Then the 100- and 300-SLE cases
-under mpirun -n 1 and -n 2 (through the ancf-ufl command; 2 ranks with the default
+--steps steps with dt = 1e-3, the fastest of 3 runs (in rounds over the sizes). Then the
+100- and 300-SLE cases under mpirun -n 1 and -n 2 (through the ancf-ufl command; 2 ranks with the default
 substructuring LU and with MUMPS), each --reps times, with the speed-up of the fastest
 runs and the largest position difference; and the ceiling: two independent serial runs
 of the n/2 array at the same time (what 2 ranks would take if splitting cost nothing, on
@@ -33,39 +33,49 @@ sys.path.insert(0, str(HERE))
 from _common import mpirun_json, peak_rss_mb, run_env, save, table  # noqa: E402
 
 
-def one_size(n, steps, reps=3):
-    """The n-SLE array with full and with modified Newton, each ``reps`` times
-    (alternating; the fastest run counts: the machine's speed varies by up to 2x)."""
+def one_run(n, steps, lag):
+    """One run of the n-SLE array: full Newton (lag False) or modified Newton (the
+    default); (ms per step, set-up s, deploy's result)."""
     from petsc4py import PETSc
 
     from ancf_ufl.structures import ScissorArray, deploy
 
-    out = {"n": n}
-    best = {}
+    opts = PETSc.Options()
+    if not lag:  # full Newton; modified Newton is the default
+        opts["ancf_dyn_snes_lag_jacobian"] = 1
+    t0 = time.perf_counter()
+    arr = ScissorArray(n=n, elements_per_bar=2)
+    arr.drive_force(-0.1)
+    setup = time.perf_counter() - t0
+    res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[], points=(f"a{n + 1}",))
+    if not lag:
+        del opts["ancf_dyn_snes_lag_jacobian"]
+    return 1e3 * res["wall_time_solve"] / res["steps"], setup, res
+
+
+def sizes_in_rounds(sizes, steps, reps=3):
+    """Each size with full and with modified Newton, ``reps`` times, in rounds over all
+    sizes (a slow phase of the machine then falls on one run of several sizes; the
+    fastest run of each counts). The peak memory is read after each size's first run
+    (the sizes grow within a round, and the peak of a process only grows)."""
+    best = {(n, lag): None for n in sizes for lag in (False, True)}
+    peak = {}
     for _ in range(reps):
-        for lag in (False, True):  # full Newton, then modified Newton (Jacobian lagging)
-            opts = PETSc.Options()
-            if not lag:  # full Newton; modified Newton is the default
-                opts["ancf_dyn_snes_lag_jacobian"] = 1
-            t0 = time.perf_counter()
-            arr = ScissorArray(n=n, elements_per_bar=2)
-            arr.drive_force(-0.1)
-            setup = time.perf_counter() - t0
-            res = deploy(arr, dt=1e-3, t_end=steps * 1e-3, output_times=[],
-                         points=(f"a{n + 1}",))
-            if not lag:
-                del opts["ancf_dyn_snes_lag_jacobian"]
-            ms = 1e3 * res["wall_time_solve"] / res["steps"]
-            if lag in best and best[lag][0] <= ms:
-                continue
-            best[lag] = (ms, setup, res)
-    out["ms_per_step_lag"] = best[True][0]
-    ms, setup, res = best[False]
-    out.update({"dofs": res["dofs"], "setup_s": setup, "ms_per_step": ms,
-                "ms_per_step_total": 1e3 * (res["wall_time_total"]) / res["steps"],
-                "newton_per_step": res["newton_iterations"] / res["steps"]})
-    out["peak_mb"] = peak_rss_mb()
-    return out
+        for n in sizes:
+            for lag in (False, True):
+                run = one_run(n, steps, lag)
+                if best[(n, lag)] is None or run[0] < best[(n, lag)][0]:
+                    best[(n, lag)] = run
+            peak.setdefault(n, peak_rss_mb())
+    rows = []
+    for n in sizes:
+        ms, setup, res = best[(n, False)]
+        rows.append({"n": n, "ms_per_step_lag": best[(n, True)][0], "dofs": res["dofs"],
+                     "setup_s": setup, "ms_per_step": ms,
+                     "ms_per_step_total": 1e3 * res["wall_time_total"] / res["steps"],
+                     "newton_per_step": res["newton_iterations"] / res["steps"],
+                     "peak_mb": peak[n]})
+    return rows
 
 
 def scene(n, t_end):
@@ -170,8 +180,9 @@ def main(argv=None):
     args = p.parse_args(argv)
     if args.sync:
         return sync_grains()
-    rows = [one_size(int(n), args.steps) for n in args.sizes.split(",")]
-    table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3 (fastest of 3)",
+    rows = sizes_in_rounds([int(n) for n in args.sizes.split(",")], args.steps)
+    table(f"Arrays of n SLEs, 2 elements per bar, {args.steps} steps of dt = 1e-3 (fastest of "
+          "3, in rounds over the sizes)",
           ["n", "DOFs", "setup s", "ms/step", "ms/step all", "Newton/step", "ms/step lag",
            "peak MB"],
           [[r["n"], r["dofs"], r["setup_s"], r["ms_per_step"], r["ms_per_step_total"],

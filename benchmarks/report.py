@@ -77,7 +77,8 @@ def main():
               "`benchmarks/results/front_pendulum.png` plots it.", ""]
         plot_front(pend, HERE / "results" / "front_pendulum.png",
                    "Flexible pendulum: error vs cost (o: on the front)", "max error of the tip (m)")
-    L += ["## Growth with the array size (2 elements per bar, dt = 1e-3, fastest of 3 runs)", "",
+    L += ["## Growth with the array size (2 elements per bar, dt = 1e-3, fastest of 3 runs, in "
+          "rounds over the sizes)", "",
           "| n SLEs | DOFs | set-up (s) | ms/step (solve) | ms/step (all) | Newton/step | "
           "ms/step, modified Newton | peak MB |",
           "|---|---|---|---|---|---|---|---|"]
