@@ -3,9 +3,9 @@
 For n in (3, 10, 30, 100, 300): set-up time, time per step of the time loop, Newton
 iterations per step, peak memory (this process); a short force-driven deployment of
 --steps steps with dt = 1e-3, the fastest of 3 runs (in rounds over the sizes). Then the
-100- and 300-SLE cases under mpirun -n 1 and -n 2 (through the ancf-ufl command; 2 ranks with the default
-substructuring LU and with MUMPS), each --reps times, with the speed-up of the fastest
-runs and the largest position difference; and the ceiling: two independent serial runs
+100- and 300-SLE cases under mpirun -n 1 and -n 2 (through the ancf-ufl command; 2 ranks
+with the default substructuring LU and with MUMPS), each --reps times, with the speed-up
+of the fastest runs and the largest position difference; and the ceiling: two independent serial runs
 of the n/2 array at the same time (what 2 ranks would take if splitting cost nothing, on
 this machine), and what synchronising the two ranks costs on this machine by itself (a
 fixed work in grains of 30 us to 1 ms, with and without an Allreduce after each grain).

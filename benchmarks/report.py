@@ -86,9 +86,10 @@ def main():
         L.append(f"| {r['n']} | {r['dofs']} | {r['setup_s']:.2f} | {r['ms_per_step']:.3f} | "
                  f"{r['ms_per_step_total']:.3f} | {r['newton_per_step']:.2f} | "
                  f"{r['ms_per_step_lag']:.3f} | {r['peak_mb']:.0f} |")
-    L += ["", f"Growth exponent of the time per step (t ~ n^e, full Newton): {sc['growth_exponent']:.2f} "
-          f"for n >= 10, {sc.get('growth_exponent_30', float('nan')):.2f} for n >= 30 (1 is linear; "
-          "a fixed cost per step, the same at every size, flattens the small sizes).", "",
+    e10, e30 = sc["growth_exponent"], sc.get("growth_exponent_30", float("nan"))
+    L += ["", f"Growth exponent of the time per step (t ~ n^e, full Newton): {e10:.2f} "
+          f"for n >= 10, {e30:.2f} for n >= 30 (1 is linear; a fixed cost per step, the same "
+          "at every size, flattens the small sizes).", "",
           "## MPI: 1 and 2 ranks", "",
           "`mpirun -n 1` and `-n 2` of `ancf-ufl run` (2 elements per bar, the defaults: on 2",
           "ranks the substructuring LU of `ancf_ufl/solvers/substructure.py`; MUMPS, the former",
