@@ -707,12 +707,21 @@ class BeamModel:
     def to_function(self, x: PETSc.Vec, f):
         """Function f (on V) <- the reduced vector x: slaves from their masters and from
         x's fixed entries, ghosts current (one exchange)."""
+        x.copy(self._reduced_of(f))
+        self._complete(f)
+
+    def _reduced_of(self, f):
+        """The PETSc vector (layout of the reduced unknowns) whose owned entries
+        :meth:`_complete` turns into the function f: f's own, or W's work function's."""
+        return f.x.petsc_vec if self.mpc is None else self._qw.x.petsc_vec
+
+    def _complete(self, f):
+        """f <- :meth:`_reduced_of` (f) once its owned entries are written: ghosts (the one
+        exchange), and with an MPC the slaves from the masters."""
         if self.mpc is None:
-            x.copy(f.x.petsc_vec)
             f.x.scatter_forward()
             return
         qw = self._qw
-        x.copy(qw.x.petsc_vec)
         qw.x.scatter_forward()  # the one exchange: ghost masters
         self._backsubstitute(qw.x.array)
         f.x.array[:] = qw.x.array[:self._n_local]  # W's ghosts begin with V's
@@ -738,18 +747,8 @@ class BeamModel:
         """b = C^T (f_int(x) - lambda f_ext) at the current load factor; Dirichlet rows zero.
         ``form``: another residual form of q (default the static one), e.g. the dynamic
         one of :meth:`dynamic_forms`."""
-        form = self.residual if form is None else form
         self.set_state(x)
-        with b.localForm() as bl:
-            bl.set(0.0)
-        if self.mpc is None:
-            fem_petsc.assemble_vector(b, form)
-        else:
-            import dolfinx_mpc
-
-            dolfinx_mpc.assemble_vector(form, self.mpc, b)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        b.axpy(-float(self.load_factor.value), self.point_forces)
+        self._assemble_at_q(b, self.residual if form is None else form)
         fem_petsc.set_bc(b, self.bcs, alpha=0.0)
 
     def assemble_stage_residual(self, a: float, x: PETSc.Vec, c: float, y: PETSc.Vec,
@@ -757,29 +756,25 @@ class BeamModel:
         """b = C^T (f(q) - lambda f_ext) at q = a x + c y (the stage of a time integrator)
         for the residual form ``form``, with the rows of Dirichlet DOFs as assembled: the
         caller overwrites them (GeneralizedAlpha: x - g). The same numbers as
-        :meth:`assemble_residual` of a x + c y, in a third of its Python calls (the
-        combination is written straight into the function the forms read, b is zeroed
-        once): it runs 3 to 4 times per time step, and each small call between the
+        :meth:`assemble_residual` of a x + c y, without the stage vector and its copy
+        (the combination is written straight into the vector behind the forms'
+        function): it runs 3 to 4 times per time step, and each small call between the
         heavy C work costs microseconds to tens of them. One exchange each way."""
-        if self.mpc is None:
-            v = self.q.x.petsc_vec
-            v.axpby(a, 0.0, x)  # owned entries (beta = 0: x only, whatever v held)
-            v.axpy(c, y)
-            self.q.x.scatter_forward()
-        else:
-            qw = self._qw
-            v = qw.x.petsc_vec
-            v.axpby(a, 0.0, x)
-            v.axpy(c, y)
-            qw.x.scatter_forward()  # the one exchange: ghost masters
-            self._backsubstitute(qw.x.array)
-            self.q.x.array[:] = qw.x.array[:self._n_local]
+        v = self._reduced_of(self.q)
+        v.axpby(a, 0.0, x)  # owned entries (beta = 0: x only, whatever v held)
+        v.axpy(c, y)
+        self._complete(self.q)
+        self._assemble_at_q(b, form)
+
+    def _assemble_at_q(self, b: PETSc.Vec, form):
+        """b = C^T (f(q) - lambda f_ext) at the current q (complete), ghost contributions
+        added to their owners; b zeroed once (dolfinx_mpc's Python wrapper would zero
+        it again: its C++ call is used)."""
         with b.localForm() as bl:
             bl.set(0.0)
             if self.mpc is None:
                 fem.assemble_vector(bl.array_w, form)
             else:
-                # the C++ call (dolfinx_mpc's wrapper would zero b again)
                 self._mpc_assemble(bl.array_w, form._cpp_object, self.mpc._cpp_object)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         b.axpy(-float(self.load_factor.value), self.point_forces)
