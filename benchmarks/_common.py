@@ -30,6 +30,18 @@ def mpirun_json(ranks, script, args, tag):
     return json.loads(line[len(tag) + 1:])
 
 
+def round_robin(settings, reps, run):
+    """``run(setting)`` ``reps`` times for each setting, in rounds over all settings (not
+    reps runs of one setting in a row): a slow phase of this shared machine then falls on
+    one run of several settings, and the fastest run of each still counts. Returns the
+    runs of each setting, in the order of ``settings``."""
+    runs = [[] for _ in settings]
+    for _ in range(max(1, reps)):
+        for i, st in enumerate(settings):
+            runs[i].append(run(st))
+    return runs
+
+
 def table(title, header, rows, fmt):
     print(title)
     print("  ".join(f"{h:>12s}" for h in header))

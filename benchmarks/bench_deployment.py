@@ -24,7 +24,7 @@ import numpy as np
 from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import OUT, save, table  # noqa: E402
+from _common import OUT, round_robin, save, table  # noqa: E402
 
 from ancf_ufl.rigid import RigidScissorArray  # noqa: E402
 from ancf_ufl.structures import ScissorArray, deploy  # noqa: E402
@@ -81,18 +81,6 @@ def pendulum_run(nel=4, dt=1e-3, rho_inf=0.9, element="nonlocking", lag=False, t
     set_lag(True)
     return (np.array(tip), ga.wall_time_solve, time.perf_counter() - t0, ga.steps,
             ga.newton_iterations)
-
-
-def round_robin(settings, reps, run):
-    """``run(setting)`` ``reps`` times for each setting, in rounds over all settings (not
-    reps runs of one setting in a row): a slow phase of this shared machine then falls on
-    one run of several settings, and the fastest run of each still counts. Returns the
-    runs of each setting, in the order of ``settings``."""
-    runs = [[] for _ in settings]
-    for _ in range(max(1, reps)):
-        for i, st in enumerate(settings):
-            runs[i].append(run(st))
-    return runs
 
 
 def front_of(data):

@@ -211,36 +211,36 @@ def this_sessions_paths(n=100, calls=1000, reps=3):
     iterations): an LU solve of the generalized-alpha Jacobian with PETSc's I-node
     triangular solve and with the plain one (the default, solvers/static.py
     plain_lu_solve); and the residual callback through BeamModel.assemble_stage_residual
-    (the default) and through the composed path it replaced (stage vector,
-    assemble_residual). us per call, the fastest of ``reps`` rounds."""
+    (the default) and through a stage vector and assemble_residual (the path it
+    replaced, which now shares its assembly: b zeroed once, dolfinx_mpc's C++ call).
+    us per call, the fastest of ``reps`` rounds."""
     from petsc4py import PETSc
 
-    from ancf_ufl.solvers.static import plain_lu_solve
+    from ancf_ufl.solvers.static import factorise_with_plain_solve
 
     ga, x, F, y = _jacobian_at_rest(n)
     ksps = {}
     for kind in ("LU solve, I-node", "LU solve, plain (default)"):
         ksp = PETSc.KSP().create(PETSc.COMM_SELF)
-        ksp.setOperators(ga.J)
         ksp.setType("preonly")
         ksp.getPC().setType("lu")
         if "plain" in kind:
-            with plain_lu_solve():
-                ksp.setUp()
+            factorise_with_plain_solve(ksp, ga.J, ga.J)
         else:
+            ksp.setOperators(ga.J)
             ksp.setUp()
         ksps[kind] = ksp
     fast = ga._stage_residual
     best = {}
     for _ in range(reps):
-        t = dict.fromkeys([*ksps, "residual, one call (default)", "residual, composed"], 0.0)
+        t = dict.fromkeys([*ksps, "residual, one call (default)", "residual, via assemble_residual"], 0.0)
         for i in range(calls):
             for kind, ksp in ksps.items():
                 ga._F(None, x, F)
                 t0 = time.perf_counter()
                 ksp.solve(F, y)
                 t[kind] += time.perf_counter() - t0
-            order = (("residual, one call (default)", fast), ("residual, composed", None))
+            order = (("residual, one call (default)", fast), ("residual, via assemble_residual", None))
             for kind, path in order if i % 2 else order[::-1]:  # each first half the time
                 ga._stage_residual = path
                 t0 = time.perf_counter()

@@ -5,10 +5,11 @@ iterations per step, peak memory (this process); a short force-driven deployment
 --steps steps with dt = 1e-3, the fastest of 3 runs (in rounds over the sizes). Then the
 100- and 300-SLE cases under mpirun -n 1 and -n 2 (through the ancf-ufl command; 2 ranks
 with the default substructuring LU and with MUMPS), each --reps times, with the speed-up
-of the fastest runs and the largest position difference; and the ceiling: two independent serial runs
-of the n/2 array at the same time (what 2 ranks would take if splitting cost nothing, on
-this machine), and what synchronising the two ranks costs on this machine by itself (a
-fixed work in grains of 30 us to 1 ms, with and without an Allreduce after each grain).
+of the fastest runs and the largest position difference; and the ceiling: two
+independent serial runs of the n/2 array at the same time (what 2 ranks would take if
+splitting cost nothing, on this machine), and what synchronising the two ranks costs on
+this machine by itself (a fixed work in grains of 30 us to 1 ms, with and without an
+Allreduce after each grain).
 Also the time before the first step of `ancf-ufl run` on the 3-SLE scene with a warm
 FFCx cache (median of the runs) and with an empty one.
 Writes benchmarks/results/scaling.json.
@@ -30,7 +31,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
-from _common import mpirun_json, peak_rss_mb, run_env, save, table  # noqa: E402
+from _common import mpirun_json, peak_rss_mb, round_robin, run_env, save, table  # noqa: E402
 
 
 def one_run(n, steps, lag):
@@ -55,26 +56,20 @@ def one_run(n, steps, lag):
 
 def sizes_in_rounds(sizes, steps, reps=3):
     """Each size with full and with modified Newton, ``reps`` times, in rounds over all
-    sizes (a slow phase of the machine then falls on one run of several sizes; the
-    fastest run of each counts). The peak memory is read after each size's first run
-    (the sizes grow within a round, and the peak of a process only grows)."""
-    best = {(n, lag): None for n in sizes for lag in (False, True)}
-    peak = {}
-    for _ in range(reps):
-        for n in sizes:
-            for lag in (False, True):
-                run = one_run(n, steps, lag)
-                if best[(n, lag)] is None or run[0] < best[(n, lag)][0]:
-                    best[(n, lag)] = run
-            peak.setdefault(n, peak_rss_mb())
+    sizes (_common.round_robin; the fastest run of each counts). The peak memory is
+    the one after each size's runs of the first round (the sizes grow within a round,
+    and the peak of a process only grows)."""
+    settings = [(n, lag) for n in sizes for lag in (False, True)]
+    every = dict(zip(settings, round_robin(
+        settings, reps, lambda s: (*one_run(s[0], steps, s[1]), peak_rss_mb()))))
     rows = []
     for n in sizes:
-        ms, setup, res = best[(n, False)]
-        rows.append({"n": n, "ms_per_step_lag": best[(n, True)][0], "dofs": res["dofs"],
-                     "setup_s": setup, "ms_per_step": ms,
+        ms, setup, res, _ = min(every[(n, False)], key=lambda r: r[0])
+        rows.append({"n": n, "ms_per_step_lag": min(r[0] for r in every[(n, True)]),
+                     "dofs": res["dofs"], "setup_s": setup, "ms_per_step": ms,
                      "ms_per_step_total": 1e3 * res["wall_time_total"] / res["steps"],
                      "newton_per_step": res["newton_iterations"] / res["steps"],
-                     "peak_mb": peak[n]})
+                     "peak_mb": every[(n, True)][0][3]})
     return rows
 
 

@@ -257,18 +257,20 @@ def main():
                  f"{ab['C in PCPYTHON']:.0f} for the same C inside the PCPYTHON and "
                  f"{ab['NumPy in PCPYTHON']:.0f} for the NumPy version (`bench_profile.py`, "
                  "alternating, each after a residual).")
-    sp = prof_all.get("serial_paths")
-    if sp and "LU solve, I-node" in sp:
+    paths = prof_all.get("serial_paths")
+    if paths and "LU solve, I-node" in paths:
         L.append("- LU factors with PETSc's plain triangular solve instead of its I-node one "
                  "(`plain_lu_solve` in `ancf_ufl/solvers/static.py`; the I-nodes of these "
                  "factors have 3-4 rows): one LU solve of the 100-SLE Jacobian on 1 rank "
-                 f"{sp['LU solve, plain (default)']:.0f} us against {sp['LU solve, I-node']:.0f} "
-                 "with I-nodes; the factors of the substructuring LU on 2 ranks have it too.")
+                 f"{paths['LU solve, plain (default)']:.0f} us against "
+                 f"{paths['LU solve, I-node']:.0f} with I-nodes; the factors of the "
+                 "substructuring LU on 2 ranks and the static solver's LU have it too.")
         L.append("- The residual callback in one call (`BeamModel.assemble_stage_residual`: "
-                 "the stage written into the function the forms read, b zeroed once): "
-                 f"{sp['residual, one call (default)']:.0f} us per evaluation against "
-                 f"{sp['residual, composed']:.0f} for the composed path before it (100 SLEs, "
-                 "1 rank).")
+                 "the stage written into the vector behind the forms' function): "
+                 f"{paths['residual, one call (default)']:.0f} us per evaluation against "
+                 f"{paths['residual, via assemble_residual']:.0f} through a stage vector and "
+                 "`assemble_residual` (100 SLEs, 1 rank); both now zero b once and call "
+                 "dolfinx_mpc's C++ assembly directly.")
         L.append("  (`bench_profile.py`, alternating on the same state, each after a residual.)")
     L += ["- Start-up: see above (UCX hooks, TCP transport, .pyc files).", ""]
     L += ["## Targets (issue 7)", "", "| target | measured | met |", "|---|---|---|"]
