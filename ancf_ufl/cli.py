@@ -15,6 +15,7 @@ traceback), 3 the solver failed (the results so far are kept, marked incomplete)
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 
@@ -127,20 +128,19 @@ def cmd_run(args, extra):
         summary = sim.run(results, progress, args.checkpoint_every, args.restart)
         progress.done()
     except BaseException as err:
-        if comm.rank == 0:
-            import shutil
-
-            shutil.rmtree(results.tmp, ignore_errors=True)
+        results.discard()
         if comm.size > 1 and not isinstance(err, SystemExit):
             # an error inside the run may be on one rank only: the others would wait in a
             # collective call for ever, so stop them all (after saying why, on this rank)
             import traceback
 
-            print(f"ancf-ufl: error on rank {comm.rank}: {err}", file=sys.stderr)
+            msg = user_error(err)
+            print(f"ancf-ufl: error on rank {comm.rank}: {err if msg is None else msg}",
+                  file=sys.stderr)
             if getattr(args, "debug", False):
                 traceback.print_exc()
             sys.stderr.flush()
-            comm.Abort(2 if isinstance(err, ValueError) else 1)
+            comm.Abort(1 if msg is None else 2)
         raise
     summary["scene"] = str(scene.path)
     results.finish(summary)
@@ -228,11 +228,33 @@ def main(argv=None) -> int:
         if args.checkpoint_every < 0:
             raise ValueError(f"--checkpoint-every {args.checkpoint_every}: must be >= 0 (0: off)")
         return cmd_run(args, extra)
-    except (ValueError, ImportError, FileNotFoundError) as err:
-        if debug:
+    except Exception as err:
+        msg = user_error(err)
+        if debug or msg is None:
             raise
-        print(f"ancf-ufl: error: {err}", file=sys.stderr)
+        print(f"ancf-ufl: error: {msg}", file=sys.stderr)
         return 2
+
+
+def user_error(err) -> str | None:
+    """The one line for an error of the user's input (scene, files, values, PETSc
+    options), or None for anything else (a bug: its traceback is shown). A PETSc error
+    (e.g. ``-ancf_dyn_snes_type bogus``) is told by PETSc's own last message; PETSc's
+    list of the options left unused is then not printed as well."""
+    if isinstance(err, (ValueError, ImportError, FileNotFoundError)):
+        return str(err)
+    try:
+        from petsc4py import PETSc
+    except ImportError:
+        return None
+    if not isinstance(err, PETSc.Error):
+        return None
+    lines = [re.sub(r"^\[\d+\]\s*", "", ln).strip() for ln in str(err).splitlines()]
+    detail = lines[-1] if len(lines) > 1 else f"error code {err.ierr}"
+    PETSc.Options()["options_left"] = "no"
+    return (f"PETSc: {detail} (error code {err.ierr}); check the PETSc options given on "
+            "the command line or in the scene's [petsc] table (ancf-ufl run SCENE -help "
+            "lists ours)")
 
 
 if __name__ == "__main__":

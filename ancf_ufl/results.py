@@ -122,6 +122,17 @@ class Results:
         self.rows = [list(x) for x in data["rows"]] if data["rows"].size else []
 
     # -- the end ------------------------------------------------------------------------
+    def discard(self):
+        """Remove DIR.partial after a run that raised. On one rank the VTX file is closed
+        first: its writer would otherwise write into the removed directory at exit, and
+        ADIOS2 aborts the process there. (On several ranks the caller aborts the run
+        right after: closing is collective, and the other ranks may be elsewhere.)"""
+        if self.vtx is not None and self.comm.size == 1:
+            self.vtx.close()
+            self.vtx = None
+        if self.comm.rank == 0:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
     def finish(self, summary):
         """Write the tables and the summary, close the VTX file, move DIR.partial to DIR."""
         if self.vtx is not None:

@@ -121,6 +121,21 @@ def test_scene_errors_are_one_line(tmp_path, edit, needle):
     assert not out.exists() and not (tmp_path / "bad.partial").exists()
 
 
+def test_bad_petsc_option_is_one_line(tmp_path):
+    """A solver option PETSc refuses (here an unknown SNES type) reaches the user as one
+    line with PETSc's own reason, exit code 2 and no results directory, instead of a
+    traceback and PETSc's list of unused options."""
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.1")
+    out = tmp_path / "bad"
+    p = ancf("run", sc, "-o", out, "-ancf_dyn_snes_type", "bogus")
+    assert p.returncode == 2, p.stderr
+    assert "Unable to find requested SNES type bogus" in p.stderr
+    assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not out.exists() and not (tmp_path / "bad.partial").exists()
+    p = ancf("--debug", "run", sc, "-o", out, "-ancf_dyn_snes_type", "bogus")
+    assert p.returncode != 0 and "Traceback" in p.stderr
+
+
 def test_missing_file_and_bad_toml(tmp_path):
     p = ancf("run", tmp_path / "nope.toml")
     assert p.returncode == 2 and "not found" in p.stderr
