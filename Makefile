@@ -41,8 +41,9 @@ bench: $(ENVDEP)
 	$(PY) benchmarks/bench_profile.py
 	$(PY) benchmarks/report.py
 
-lint:
-	$(INENV) sh -c 'command -v ruff >/dev/null && ruff check . || python3 -m pyflakes ancf_ufl tests demos 2>/dev/null || echo "ruff not installed in the root"'
+# ruff (scripts/packages.txt); any finding is an error (the rules are in pyproject.toml)
+lint: $(ENVDEP)
+	$(INENV) ruff check .
 
 clean:
 	rm -rf results .pytest_cache

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 
 def tip_deflection_euler(F, L, E, I):
     """Eq. 38: F L^3 / (3 E I)."""

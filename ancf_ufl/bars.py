@@ -33,9 +33,13 @@ class Bar:
             try:
                 p = tuple(float(c) for c in p)
             except (TypeError, ValueError):
-                raise ValueError(f"bar {self.name or ''} {key}={p!r}: must be a point (x, y)") from None
+                raise ValueError(
+                    f"bar {self.name or ''} {key}={p!r}: must be a point (x, y)"
+                ) from None
             if len(p) != 2 or not all(math.isfinite(c) for c in p):
-                raise ValueError(f"bar {self.name or ''} {key}={p!r}: must be 2 finite numbers (x, y)")
+                raise ValueError(
+                    f"bar {self.name or ''} {key}={p!r}: must be 2 finite numbers (x, y)"
+                )
             object.__setattr__(self, key, p)
         if isinstance(self.elements, bool) or not isinstance(self.elements, (int, np.integer)) \
                 or not 1 <= int(self.elements) <= 100000:
@@ -48,7 +52,8 @@ class Bar:
                              "'nonlocking', 'classical' or None (the model's element)")
         if self.length <= 0:
             raise ValueError(
-                f"bar {self.name or ''}: start and end coincide at {self.p0}; a bar needs length > 0"
+                f"bar {self.name or ''}: start and end coincide at {self.p0}; "
+                "a bar needs length > 0"
             )
 
     @property

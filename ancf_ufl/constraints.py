@@ -56,8 +56,10 @@ def _gather_rows(model, rows_local):
     for s_loc, masters in rows_local:
         idx = np.array([s_loc] + [m for m, _ in masters], dtype=np.int32)
         g, o = global_dofs(V, idx)
-        out[(int(g[0]), int(o[0]))] = [((int(gm), int(om)), c)
-                                       for gm, om, (_, c) in zip(g[1:], o[1:], masters)]
+        out[(int(g[0]), int(o[0]))] = [
+            ((int(gm), int(om)), c)
+            for gm, om, (_, c) in zip(g[1:], o[1:], masters, strict=False)
+        ]
     merged = {}
     for part in comm.allgather(out):
         merged.update(part)
@@ -119,7 +121,8 @@ def classical_rows(model):
                 return [int(cd[2 * i]), int(cd[2 * i + 1])]
 
             v0, v1 = two(cr, lay.centre_value["v0"][0]), two(cr, lay.centre_value["v1"][0])
-            m, dm = two(cr, lay.centre_value["interior"][0]), two(cr, lay.centre_derivative["interior"][0])
+            m = two(cr, lay.centre_value["interior"][0])
+            dm = two(cr, lay.centre_derivative["interior"][0])
             y0, y1, ym = (two(cy, lay.slope_value[e][0]) for e in ("v0", "v1", "interior"))
             for comp in (0, 1):
                 if ym[comp] < n_owned:
@@ -131,7 +134,7 @@ def classical_rows(model):
     for key, dofs in cells_of.items():
         flat = np.array([d for pair in dofs for d in pair], dtype=np.int32)
         g, o = global_dofs(V, flat)
-        table[key] = [(int(gi), int(oi)) for gi, oi in zip(g, o)]
+        table[key] = [(int(gi), int(oi)) for gi, oi in zip(g, o, strict=False)]
     merged = {}
     for part in model.comm.allgather(table):
         merged.update(part)
@@ -139,7 +142,8 @@ def classical_rows(model):
     for b in model.classical_bars:
         nel = model.bars[b].elements
         for comp in (0, 1):
-            def G(k, what):  # (global, owner) of v0 | v1 | m | dm of cell k, this component
+            def G(k, what, b=b, comp=comp):
+                # (global, owner) of v0 | v1 | m | dm of cell k, this component
                 i = {"v0": 0, "v1": 1, "m": 2, "dm": 3}[what]
                 return merged[(b, k)][2 * i + comp]
 
@@ -190,7 +194,7 @@ def build_constraint(model, joints, coupled):
         fixed.update(part)
     # dolfinx_mpc wants the rows of the slaves each rank sees: owned, and ghosts (a
     # joint on a node that cells of two ranks share, e.g. where the partition cuts a bar);
-    # with owned slaves only, the condensed matrices were wrong there (mass 2 % off).
+    # with owned slaves only, the condensed matrices are wrong there (mass 2 % off).
     imap, bs = V.dofmap.index_map, V.dofmap.index_map_bs
     ghost_block = {int(g): imap.size_local + k for k, g in enumerate(imap.ghosts)}
     slaves, masters, coeffs, owners, offsets = [], [], [], [], [0]
@@ -239,7 +243,8 @@ class _AffineRows:
         loc = np.asarray(model.fixed_dofs, dtype=np.int32)
         loc = loc[loc < n_owned]
         g, _ = global_dofs(V, loc)
-        self._mine = [(int(gi), int(li)) for gi, li in zip(g, loc) if int(gi) in wanted]
+        self._mine = [(int(gi), int(li)) for gi, li in zip(g, loc, strict=False)
+                      if int(gi) in wanted]
 
     def values(self, array):
         """{global fixed DOF: its entry in the local array} for the DOFs some rank needs."""

@@ -66,7 +66,8 @@ def _nonlocking_centreline() -> basix.ufl._ElementBase:
         [],
     ]
     M = [
-        [np.ones((1, 1, 1, 2)) * np.array([1.0, 0.0]), np.ones((1, 1, 1, 2)) * np.array([1.0, 0.0])],
+        [np.ones((1, 1, 1, 2)) * np.array([1.0, 0.0]),
+         np.ones((1, 1, 1, 2)) * np.array([1.0, 0.0])],
         [np.array([[[[1.0, 0.0]]], [[[0.0, 1.0]]]])],
         [],
         [],

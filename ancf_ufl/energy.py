@@ -56,7 +56,7 @@ class Material:
     rho: float = 0.0
 
     def __post_init__(self):
-        for name, lo, hi, fix in (
+        for name, lo, _hi, fix in (
             ("E", 0.0, math.inf, "e.g. E = 2e8 (paper Table 1)"),
             ("rho", -1e-300, math.inf, "e.g. rho = 7750 (paper Table 1)"),
         ):
@@ -155,7 +155,7 @@ def strain_energy_density(rc, ry, t, section_rule, constants, thermal=None):
     at = strain_parts(rc, ry, t)
     ys, ws = section_rule
     W = 0
-    for y, w in zip(ys, ws):
+    for y, w in zip(ys, ws, strict=False):
         E11, E22, E12 = at(float(y), thermal)
         W = W + float(w) * (0.5 * c11 * E11**2 + 0.5 * c22 * E22**2 + c12 * E11 * E22
                             + 2.0 * G * E12**2)
@@ -166,7 +166,7 @@ def mass_density(u_c, u_y, v_c, v_y, rho, section_rule):
     """rho int_A (u_c + y u_y).(v_c + y v_y) dA: the integrand of M_e (Eq. 25)."""
     ys, ws = section_rule
     A0 = float(sum(ws))
-    A1 = float(sum(w * y for y, w in zip(ys, ws)))
-    A2 = float(sum(w * y * y for y, w in zip(ys, ws)))
+    A1 = float(sum(w * y for y, w in zip(ys, ws, strict=False)))
+    A2 = float(sum(w * y * y for y, w in zip(ys, ws, strict=False)))
     return rho * (A0 * ufl.dot(u_c, v_c) + A1 * (ufl.dot(u_c, v_y) + ufl.dot(u_y, v_c))
                   + A2 * ufl.dot(u_y, v_y))

@@ -101,10 +101,12 @@ def spin(turns=3.0, omega=2 * math.pi, nel=4, dt=1e-3, E=2e11, rho_inf=0.9):
     ga.run(t_end, obs, output_times=np.linspace(0, t_end, 25))
     r = np.array(rows)
     E0 = r[0, 1] + r[0, 2]
-    out = {"case": "spin", "turns": turns, "max_strain_over_kinetic": float(r[:, 2].max() / r[0, 1]),
+    out = {"case": "spin", "turns": turns,
+           "max_strain_over_kinetic": float(r[:, 2].max() / r[0, 1]),
            "length_error": float(np.abs(r[:, 3] - 1).max()),
            "energy_drift": float(np.abs(r[:, 1] + r[:, 2] - E0).max() / E0),
-           "final_angle_error": float(abs(math.remainder(r[-1, 4] - 2 * math.pi * turns, 2 * math.pi)))}
+           "final_angle_error": float(abs(math.remainder(r[-1, 4] - 2 * math.pi * turns,
+                                                         2 * math.pi)))}
     # the bar starts unstressed, so it rings axially about the centrifugal stretch: a
     # strain energy of ~4e-4 of the kinetic one, damped by rho_inf < 1 (the drift)
     out["passed"] = bool(out["max_strain_over_kinetic"] < 1e-3 and out["length_error"] < 1e-5

@@ -49,7 +49,7 @@ def build_gmsh_model(bars, points: dict, name="framework"):
         lines.append(geo.addLine(a, b))
     named = {n: geo.addPoint(float(p[0]), float(p[1]), 0.0) for n, p in points.items()}
     geo.synchronize()
-    for k, (bar, line) in enumerate(zip(bars, lines)):
+    for k, (bar, line) in enumerate(zip(bars, lines, strict=False)):
         gmsh.model.mesh.setTransfiniteCurve(line, int(bar.elements) + 1)
         gmsh.model.addPhysicalGroup(1, [line], k + 1, name=bar.name or f"bar{k}")
     for k, (n, tag) in enumerate(named.items()):
@@ -206,9 +206,9 @@ def locate_points(bars, points: dict, nodes_of_bar, tol=1e-9):
                 m = int(np.argmin(np.abs(fr - s)))
                 if abs(fr[m] - s) > 1e-7:
                     raise FrameworkError(
-                        f"point {name!r} lies on bar {k} ({bar.name}) at s/L={s:.6g}, which is not a "
-                        f"node (nodes at {', '.join(f'{f:g}' for f in fr)}); change the bar's "
-                        "element count")
+                        f"point {name!r} lies on bar {k} ({bar.name}) at s/L={s:.6g}, "
+                        f"which is not a node (nodes at {', '.join(f'{f:g}' for f in fr)}); "
+                        "change the bar's element count")
                 on.append((k, float(fr[m])))
         if not on:
             raise FrameworkError(f"point {name!r} at {tuple(p)} lies on no bar; move it onto a "

@@ -1,6 +1,6 @@
 """A planar ANCF beam model: bars (each with its element type), material, section, loads.
 
-This is the Python API that scene files map to (see docs/api.md)::
+This is the Python API that scene files map to (docs/scenes.md; the theory in docs/theory.md)::
 
     model = BeamModel([Bar((0, 0), (1, 0), elements=4)], element="nonlocking",
                       material=Material(E=2e8, nu=0, rho=7750),
@@ -32,7 +32,6 @@ from .elements import BeamElement, element_by_name
 from .energy import (
     Material,
     constitutive_constants,
-    d_ds,
     frame,
     mass_density,
     strain_energy_density,
@@ -86,7 +85,8 @@ class BeamModel:
         self.section = section
         self.poisson = poisson
         self.constants = constitutive_constants(material, poisson)
-        qd = self.element.default_quadrature_degree() if quadrature_degree is None else quadrature_degree
+        qd = (self.element.default_quadrature_degree() if quadrature_degree is None
+              else quadrature_degree)
         if isinstance(qd, bool) or not isinstance(qd, int) or not 1 <= qd <= 30:
             raise ModelError(f"quadrature_degree={quadrature_degree!r}: allowed 1..30 "
                              f"(default {self.element.default_quadrature_degree()}, exact)")
@@ -151,7 +151,7 @@ class BeamModel:
             self.cell_s[cells] = s
         if self.element.name == "classical" or self.classical_bars:
             # shared Hermite slopes need equal cell lengths along a bar (see elements.py)
-            for b, bar in enumerate(self.bars):
+            for b, _bar in enumerate(self.bars):
                 if self.bar_element[b].name != "classical":
                     continue
                 ls = np.diff(self.cell_s[self.cell_bar == b], axis=1)
@@ -277,7 +277,7 @@ class BeamModel:
         """Largest distance between the nodes of one pin joint in f (0 up to round-off).
 
         One reduction for all joints (the owned positions of every joint node, indexed
-        once): an output row of a 100-SLE array no longer makes hundreds of them."""
+        once): an output row of a 100-SLE array makes one reduction, not one per joint."""
         self.compile()
         if self._gap_index is None:
             nodes, first = [], []
@@ -394,7 +394,7 @@ class BeamModel:
                              f"{[b for b, _ in nodes]}")
         p = [self.bars[b].point(f) for b, f in nodes]
         scale = max(bar.length for bar in self.bars)
-        for (b, f), pi in zip(nodes[1:], p[1:]):
+        for (b, f), pi in zip(nodes[1:], p[1:], strict=False):
             d = float(np.linalg.norm(pi - p[0]))
             if d > 1e-9 * scale:
                 raise ModelError(
@@ -480,7 +480,7 @@ class BeamModel:
             return None
         rc, ry = ufl.split(self.q)
         ys, ws = self.section_rule
-        A0, A1 = float(sum(ws)), float(sum(w * y for y, w in zip(ys, ws)))
+        A0, A1 = float(sum(ws)), float(sum(w * y for y, w in zip(ys, ws, strict=False)))
         g = ufl.as_vector(self.gravity)
         return -self.material.rho * (A0 * ufl.dot(g, rc) + A1 * ufl.dot(g, ry)) * \
             ufl.dx(metadata={"quadrature_degree": 4})
@@ -501,7 +501,8 @@ class BeamModel:
                                        (self.cell_bar + 1).astype(np.int32))
             dxb = ufl.Measure("dx", domain=self.mesh, subdomain_data=ct,
                               metadata={"quadrature_degree": 4})
-            self.line_load_values = fem.Constant(self.mesh, np.array([f for _, f in self._line_loads]))
+            self.line_load_values = fem.Constant(self.mesh,
+                                                 np.array([f for _, f in self._line_loads]))
             for k, (bar, _) in enumerate(self._line_loads):
                 qk = ufl.as_vector([self.line_load_values[k, 0], self.line_load_values[k, 1]])
                 terms.append(-load_factor * ufl.dot(qk, rc) * dxb(bar + 1))
@@ -672,9 +673,9 @@ class BeamModel:
         if self.mpc is not None:  # masters (possibly ghosts) are current: slaves from them
             with x.localForm() as xl:
                 self._backsubstitute(xl.array)
-        # x changed through its local form, and on the ranks with supports only: PETSc did
-        # not see it, and a norm cached before stayed valid on the other ranks, so that
-        # only some ranks joined the next norm's reduction (the pendulum hung on 2 ranks)
+        # x changed through its local form, and on the ranks with supports only: PETSc does
+        # not see that, and without this a cached norm would stay valid on the other ranks,
+        # so that only some ranks join the next norm's reduction (a hang on 2 ranks)
         x.stateIncrease()
 
     def update_drives(self, t: float):
@@ -873,7 +874,8 @@ class BeamModel:
                 vals[have, :2] = subs[0].eval(p3[have], cells[have])
                 vals[have, 2:] = subs[1].eval(p3[have], cells[have])
             vals = np.where(np.isnan(vals), -np.inf, vals)
-            if self.comm.size > 1:  # Allreduce on the buffer (the pickling allreduce cannot MAX arrays)
+            # Allreduce on the buffer (the pickling allreduce cannot MAX arrays)
+            if self.comm.size > 1:
                 red = np.empty_like(vals)
                 self.comm.Allreduce(vals, red, op=MPI.MAX)
                 vals = red

@@ -3,8 +3,8 @@
 dolfinx's default graph partitioner (SCOTCH) sees a framework as many separate
 pieces: the bars are tied by pin-joint constraints, not by shared mesh nodes. It
 balances cells but scatters the bars, so that most joints straddle two ranks; on
-a 100-SLE array it left 304 constraint ghosts per rank, and every residual,
-matrix-vector product and solve paid for them.
+a 100-SLE array it leaves 304 constraint ghosts per rank, and every residual,
+matrix-vector product and solve pays for them.
 
 :func:`coordinate_partitioner` cuts the framework along its longest extent
 instead (recursive coordinate bisection in one step): the cell midpoints are

@@ -125,7 +125,8 @@ class RigidScissorArray:
             return (x, 0.0), (vx, 0.0), (ax, 0.0)
         if kind == "a":
             return (x, L * s), (vx, L * c * w), (ax, L * (-s * w * w + c * al))
-        raise ValueError(f"joint {name!r}: the rigid model knows a1..a{self.n + 1}, b1..b{self.n + 1}")
+        raise ValueError(f"joint {name!r}: the rigid model knows "
+                         f"a1..a{self.n + 1}, b1..b{self.n + 1}")
 
 
 class RigidSolution:

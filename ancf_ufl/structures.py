@@ -31,10 +31,10 @@ import time
 import numpy as np
 from mpi4py import MPI
 
+from .bars import Bar
 from .energy import TABLE4, Material
 from .gmsh_io import build_gmsh_model, locate_points, model_from_gmsh
 from .model import BeamModel, ModelError
-from .bars import Bar
 from .sections import HollowSection, Section
 from .solvers.dynamic import BeamProblem, GeneralizedAlpha, march
 
@@ -83,9 +83,9 @@ class ScissorArray:
                    or np.linalg.norm(np.subtract(points[k], want[k])) > 1e-9 * scale]
             if bad:
                 raise ModelError(
-                    f"mesh_file={mesh_file}: its points {', '.join(bad)} are not those of an array "
-                    f"with n={self.n}, length={self.length:g}, theta0={self.theta0_deg:g}; pass the "
-                    "parameters the file was made with (see meshes/README.md)")
+                    f"mesh_file={mesh_file}: its points {', '.join(bad)} are not those of an "
+                    f"array with n={self.n}, length={self.length:g}, theta0={self.theta0_deg:g}; "
+                    "pass the parameters the file was made with (see meshes/README.md)")
         self.model = BeamModel(bars, element, material, self.section, poisson=poisson,
                                quadrature_degree=quadrature_degree, section_points=section_points,
                                gravity=gravity, comm=comm, mesh=mesh, cell_bar=cell_bar)

@@ -47,7 +47,7 @@ def table(title, header, rows, fmt):
     print("  ".join(f"{h:>12s}" for h in header))
     for r in rows:
         print("  ".join(str(v).rjust(12) if isinstance(v, str) else format(v, f).rjust(12)
-                        for f, v in zip(fmt, r)))
+                        for f, v in zip(fmt, r, strict=False)))
     print()
 
 

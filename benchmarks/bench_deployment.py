@@ -54,7 +54,8 @@ def scissor_run(nel=1, dt=1e-3, rho_inf=0.9, element="nonlocking", poisson="zero
     if adapt:
         del opts["ancf_dyn_adapt_tol"]
     h = np.array(res["points"]["a4"])[:, 1:3]
-    return h, res["wall_time_solve"], time.perf_counter() - t0, res["steps"], res["newton_iterations"]
+    return (h, res["wall_time_solve"], time.perf_counter() - t0, res["steps"],
+            res["newton_iterations"])
 
 
 def pendulum_run(nel=4, dt=1e-3, rho_inf=0.9, element="nonlocking", lag=False, t_end=2.0,
@@ -106,7 +107,7 @@ def pendulum_sweep(reps):
                 dict(nel=4, lag=True), dict(nel=8, lag=True)]
     rows, data = [], []
     every = round_robin(settings, reps, lambda st: pendulum_run(t_end=t_end, times=times, **st))
-    for st, runs in zip(settings, every):
+    for st, runs in zip(settings, every, strict=False):
         tip, _, _, steps, newton = runs[0]
         err = float(np.linalg.norm(tip - ref, axis=1).max())
         kw = {"nel": 4, "dt": 1e-3, "rho_inf": 0.9, "element": "nonlocking", "lag": False, **st}
@@ -152,7 +153,7 @@ def main(argv=None):
         settings = settings[:2]
     rows, data = [], []
     every = round_robin(settings, args.reps, lambda s: scissor_run(t_end=t_end, times=times, **s))
-    for s, runs in zip(settings, every):
+    for s, runs in zip(settings, every, strict=False):
         h, _, _, steps, newton = runs[0]  # the same numbers each time; the time varies
         solve = min(r[1] for r in runs)
         total = min(r[2] for r in runs)
@@ -183,8 +184,8 @@ def main(argv=None):
         d = data[i]
         dt_ = f"adaptive, tol {d['adapt']:g} m" if d.get("adapt") else f"dt {d.get('dt', '-')}"
         print(f"  {d['element']:10s} el/bar {d.get('nel', '-')}, {dt_}, "
-              f"rho_inf {d.get('rho_inf', '-')}, lag {d.get('lag', '-')}: error {d['error']:.2e} m, "
-              f"{d['wall_time_total']:.2f} s")
+              f"rho_inf {d.get('rho_inf', '-')}, lag {d.get('lag', '-')}: "
+              f"error {d['error']:.2e} m, {d['wall_time_total']:.2f} s")
     try:
         import matplotlib
 

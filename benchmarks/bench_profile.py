@@ -211,8 +211,8 @@ def this_sessions_paths(n=100, calls=1000, reps=3):
     iterations): an LU solve of the generalized-alpha Jacobian with PETSc's I-node
     triangular solve and with the plain one (the default, solvers/static.py
     plain_lu_solve); and the residual callback through BeamModel.assemble_stage_residual
-    (the default) and through a stage vector and assemble_residual (the path it
-    replaced, which now shares its assembly: b zeroed once, dolfinx_mpc's C++ call).
+    (the default) and through a stage vector and assemble_residual (the other path;
+    both zero b once and call dolfinx_mpc's C++ assembly).
     us per call, the fastest of ``reps`` rounds."""
     from petsc4py import PETSc
 
@@ -233,14 +233,16 @@ def this_sessions_paths(n=100, calls=1000, reps=3):
     fast = ga._stage_residual
     best = {}
     for _ in range(reps):
-        t = dict.fromkeys([*ksps, "residual, one call (default)", "residual, via assemble_residual"], 0.0)
+        t = dict.fromkeys([*ksps, "residual, one call (default)",
+                           "residual, via assemble_residual"], 0.0)
         for i in range(calls):
             for kind, ksp in ksps.items():
                 ga._F(None, x, F)
                 t0 = time.perf_counter()
                 ksp.solve(F, y)
                 t[kind] += time.perf_counter() - t0
-            order = (("residual, one call (default)", fast), ("residual, via assemble_residual", None))
+            order = (("residual, one call (default)", fast),
+                     ("residual, via assemble_residual", None))
             for kind, path in order if i % 2 else order[::-1]:  # each first half the time
                 ga._stage_residual = path
                 t0 = time.perf_counter()
@@ -289,7 +291,7 @@ def main(argv=None):
     ex = ph[2].pop("exchanges")
     parts = list(dict.fromkeys([*ph[1], *ph[2]]))
     parts.append(parts.pop(parts.index("time loop")))
-    table(f"100-SLE array, defaults, ms per step on 1 and 2 ranks (slower rank, fastest of 5 runs)",
+    table("100-SLE array, defaults, ms per step on 1 and 2 ranks (slower rank, fastest of 5 runs)",
           ["part", "1 rank", "2 ranks"], [[k, ph[1].get(k, 0.0), ph[2].get(k, 0.0)] for k in parts],
           ["42s", "12.3f", "12.3f"])
     ex["all"] = sum(ex.values())

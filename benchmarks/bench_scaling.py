@@ -61,7 +61,7 @@ def sizes_in_rounds(sizes, steps, reps=3):
     and the peak of a process only grows)."""
     settings = [(n, lag) for n in sizes for lag in (False, True)]
     every = dict(zip(settings, round_robin(
-        settings, reps, lambda s: (*one_run(s[0], steps, s[1]), peak_rss_mb()))))
+        settings, reps, lambda s: (*one_run(s[0], steps, s[1]), peak_rss_mb())), strict=False))
     rows = []
     for n in sizes:
         ms, setup, res, _ = min(every[(n, False)], key=lambda r: r[0])
@@ -196,7 +196,7 @@ def main(argv=None):
           "n >= 30 (1 = linear)\n")
     out = {"sizes": rows, "growth_exponent": slope, "growth_exponent_30": slope30}
     # MPI: 1 and 2 ranks with the default solver (the substructuring LU on 2 ranks) and
-    # 2 ranks with MUMPS (the former default); each run --reps times, alternating, since
+    # 2 ranks with MUMPS (for comparison); each run --reps times, alternating, since
     # the time of a run varies by up to 2x on these shared machines: the minimum counts.
     tmp = Path(tempfile.mkdtemp())
     mumps = ("-ancf_dyn_pc_type", "lu", "-ancf_dyn_pc_factor_mat_solver_type", "mumps")
@@ -219,7 +219,8 @@ def main(argv=None):
                 times[key].append(1e3 * s["wall_time_solve"] / s["steps"])
                 walls[key].append(wall)
                 finals[key] = s["final"]
-            pair.append(ancf_run_pair(half, tmp / f"pair{n}-{rep}", ("-ancf_dyn_snes_atol", "1e-12")))
+            pair.append(ancf_run_pair(half, tmp / f"pair{n}-{rep}",
+                                      ("-ancf_dyn_snes_atol", "1e-12")))
             s, _ = ancf_run(1, whole, tmp / f"alone{n}-{rep}", ("-ancf_dyn_snes_atol", "1e-12"))
             alone.append(1e3 * s["wall_time_solve"] / s["steps"])
         keys = [k for k in finals["1"] if k.endswith(("_x", "_y"))]

@@ -44,9 +44,11 @@ def main():
          "Every number below was printed by those scripts.", "",
          f"## 3-SLE deployment to t = {dep['t_end']} s (force drive, paper §7.1)", "",
          "Error: the largest distance of a4 from the reference run (4 non-locking elements per",
-         "bar, dt = 2.5e-4) over the output times (every 0.1 s). Loop: the time in the SNES solves;",
+         "bar, dt = 2.5e-4) over the output times (every 0.1 s). Loop: the time in the SNES "
+         "solves;",
          "total: the whole run, set-up and output included.", "",
-         "| element | el/bar | dt | rho_inf | Poisson | modified Newton (default) | error (m) | loop (s) | total (s) | Newton/step |",
+         "| element | el/bar | dt | rho_inf | Poisson | modified Newton (default) | error (m) "
+         "| loop (s) | total (s) | Newton/step |",
          "|---|---|---|---|---|---|---|---|---|---|"]
     for i, d in enumerate(dep["runs"]):
         mark = " **front**" if i in dep["front"] else ""
@@ -178,11 +180,13 @@ def main():
               "| part | " + " | ".join(f"{n} SLEs (ms/step)" for n in prof) + " |",
               "|---|" + "---|" * len(prof)]
         for part in next(iter(prof.values())):
-            L.append(f"| {part} | " + " | ".join(f"{prof[n].get(part, 0):.3f}" for n in prof) + " |")
+            L.append(f"| {part} | "
+                     + " | ".join(f"{prof[n].get(part, 0):.3f}" for n in prof) + " |")
         L += ["", "At 100 SLEs the condensed Jacobian assembly (dolfinx_mpc) and the LU take the "
               "time in equal parts; modified Newton skips most of both.", ""]
         if ph:
-            L += ["### 100 SLEs on 1 and 2 ranks, the defaults (slower rank, fastest of 5 runs)", "",
+            L += ["### 100 SLEs on 1 and 2 ranks, the defaults (slower rank, fastest of 5 runs)",
+                  "",
                   "| part | 1 rank (ms/step) | 2 ranks (ms/step) |", "|---|---|---|"]
             parts = list(dict.fromkeys([*ph["1"], *ph["2"]]))
             parts.append(parts.pop(parts.index("time loop")))
@@ -223,11 +227,12 @@ def main():
     if big:
         rows.append(("100-SLE array <= 5 ms per step, one core (full Newton)",
                      f"{big['ms_per_step']:.2f} ms", big["ms_per_step"] <= 5))
-        rows.append(("the same with modified Newton (the default)", f"{big['ms_per_step_lag']:.2f} ms",
-                     big["ms_per_step_lag"] <= 5))
+        rows.append(("the same with modified Newton (the default)",
+                     f"{big['ms_per_step_lag']:.2f} ms", big["ms_per_step_lag"] <= 5))
     rows.append(("speed-up >= 1.6 on 2 ranks (100 SLEs)", f"{sc['mpi']['speedup']:.2f}",
                  sc["mpi"]["speedup"] >= 1.6))
-    rows.append(("MPI positions equal serial within 1e-10", f"{sc['mpi']['max_position_diff']:.1e} m",
+    rows.append(("MPI positions equal serial within 1e-10",
+                 f"{sc['mpi']['max_position_diff']:.1e} m",
                  sc["mpi"]["max_position_diff"] < 1e-10))
     e30 = sc.get("growth_exponent_30", float("nan"))
     rows.append(("cost grows linearly in n (no faster)",

@@ -75,8 +75,10 @@ def main(argv=None):
     ana = ref["Euler-Bernoulli, Eq. 38"]
     print("Table 2: tip deflection of the cantilever, F = 1 N, one element, linear")
     print(f"{'':32s} {'this code':>12s} {'closed form':>12s} {'paper':>12s} {'error':>7s}")
-    print(f"{'Analytic (Euler-Bernoulli)':32s} {'':>12s} {ana:12.9f} {PAPER_TABLE2['analytic']:12.9f}")
-    for el, key in (("classical", "classical 1 el., Eq. 39"), ("nonlocking", "non-locking 1 el., Eq. 40")):
+    print(f"{'Analytic (Euler-Bernoulli)':32s} {'':>12s} {ana:12.9f} "
+          f"{PAPER_TABLE2['analytic']:12.9f}")
+    for el, key in (("classical", "classical 1 el., Eq. 39"),
+                    ("nonlocking", "non-locking 1 el., Eq. 40")):
         v = out[f"tip_deflection_{el}_1el"]
         print(f"{key:32s} {v:12.9f} {ref[key]:12.9f} {PAPER_TABLE2[el]:12.9f} "
               f"{abs(v - ana) / ana * 100:6.2f}%")
@@ -84,7 +86,8 @@ def main(argv=None):
     # 2. Convergence to Timoshenko (k = 1, G = E/2)
     timo = an.tip_deflection_timoshenko(F, L, TABLE1.E, SEC.I, G, SEC.area)
     print(f"\nRefinement (linear), Timoshenko reference {timo:.9f} m (G = E/2, k = 1)")
-    print(f"{'elements':>8s} {'classical':>12s} {'rel. error':>10s} {'non-locking':>12s} {'rel. error':>10s}")
+    print(f"{'elements':>8s} {'classical':>12s} {'rel. error':>10s} "
+          f"{'non-locking':>12s} {'rel. error':>10s}")
     conv = []
     n = 1
     while n <= args.refine:
@@ -102,7 +105,8 @@ def main(argv=None):
     # 3. Large deflection vs the elastica
     ne = args.elastica_elements
     print(f"\nLarge deflection, {ne} non-locking elements, against the elastica")
-    print(f"{'k=PL^2/EI':>9s} {'v/L':>9s} {'elastica':>9s} {'(L-x)/L':>9s} {'elastica':>9s} {'steps':>5s}")
+    print(f"{'k=PL^2/EI':>9s} {'v/L':>9s} {'elastica':>9s} {'(L-x)/L':>9s} {'elastica':>9s} "
+          f"{'steps':>5s}")
     ela = []
     big_shapes = []
     for k in (1, 2, 5, 10):
@@ -130,7 +134,7 @@ def main(argv=None):
             ax[0].plot(rc[:, 0], rc[:, 1], style, lw=2, label=f"{el}, 1 element")
         ax[0].set(xlabel="X (m)", ylabel="Y (m)", title="Fig. 12: cantilever, F = 1 N (linear)")
         ax[0].legend()
-        for k, (s_, rc, _) in big_shapes:
+        for k, (_s, rc, _) in big_shapes:
             ax[1].plot(rc[:, 0], rc[:, 1], label=f"k = {k}")
         ax[1].set(xlabel="X (m)", ylabel="Y (m)", aspect="equal",
                   title=f"large deflection, {ne} non-locking elements")

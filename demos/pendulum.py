@@ -91,12 +91,14 @@ def main(argv=None):
     print(f"Flexible pendulum, {args.elements} elements, dt = {args.dt}, rho_inf = {args.rho_inf}")
     print(f"{'t (s)':>6s} " + " ".join(f"{el + ' x':>14s} {el + ' y':>14s}" for el in els))
     for k in range(len(runs[els[0]]["tip"])):
-        row = " ".join(f"{runs[el]['tip'][k]['x']:14.6f} {runs[el]['tip'][k]['y']:14.6f}" for el in els)
+        row = " ".join(f"{runs[el]['tip'][k]['x']:14.6f} {runs[el]['tip'][k]['y']:14.6f}"
+                       for el in els)
         print(f"{runs[els[0]]['tip'][k]['t']:6.2f} {row}")
     for el in els:
         e = np.array(runs[el]["energy"])
         tot = e[:, 1] + e[:, 2] + e[:, 3]
-        print(f"{el}: {runs[el]['steps']} steps, {runs[el]['newton_iterations']} Newton iterations, "
+        print(f"{el}: {runs[el]['steps']} steps, "
+              f"{runs[el]['newton_iterations']} Newton iterations, "
               f"time loop {runs[el]['wall_time_solve']:.2f} s; energy drift "
               f"max|E - E0| = {np.abs(tot - tot[0]).max():.3e} J "
               f"(of {abs(e[:, 3]).max():.2f} J potential), max strain energy {e[:, 2].max():.3e} J")
@@ -121,7 +123,7 @@ def main(argv=None):
         save(fig, args.figure, dpi=120)
     if args.shapes:
         fig, ax = plt.subplots(figsize=(6, 5))
-        for el, style in zip(runs, ("-", "--")):
+        for el, style in zip(runs, ("-", "--"), strict=False):
             for t, rc in runs[el]["shapes"]:
                 ax.plot(rc[:, 0], rc[:, 1], style, label=f"{el}, t = {t:.2f} s")
         ax.set(xlabel="X (m)", ylabel="Y (m)", aspect="equal", title="Fig. 15: deformed shapes")

@@ -77,7 +77,8 @@ def comparison(res, name):
         "max_dx": float(d[:, 0].max()), "max_dy": float(d[:, 1].max()),
         "t_max_dx": float(f[np.argmax(d[:, 0]), 0]), "t_max_dy": float(f[np.argmax(d[:, 1]), 0]),
         "y_spread_max": float(spread[k]), "t_y_spread_max": float(f[k, 0]),
-        "t_vx_peak": float(f[np.argmax(f[:, 3]), 0]), "t_vx_peak_rigid": float(r[np.argmax(r[:, 3]), 0]),
+        "t_vx_peak": float(f[np.argmax(f[:, 3]), 0]),
+        "t_vx_peak_rigid": float(r[np.argmax(r[:, 3]), 0]),
     }
 
 
@@ -87,7 +88,7 @@ def every(rows, dt_out=0.5):
     out = [r for r in rows if abs(r[0] / dt_out - round(r[0] / dt_out)) < 1e-6]
     if rows and (not out or out[-1][0] < rows[-1][0]):
         out.append(rows[-1])
-    return [dict(zip(keys, map(float, r))) for r in out]
+    return [dict(zip(keys, map(float, r), strict=False)) for r in out]
 
 
 def figures(res, tip, fig17=None, fig18=None):
@@ -137,7 +138,7 @@ def main(argv=None):
     print(f"{'t (s)':>6s} {tip + ' x flex':>12s} {tip + ' x rigid':>12s} {tip + ' y flex':>12s} "
           f"{tip + ' y rigid':>12s}")
     fl, rg = every(res["points"][tip], 1.0), every(res["rigid"][tip], 1.0)
-    for a, b in zip(fl, rg):
+    for a, b in zip(fl, rg, strict=False):
         print(f"{a['t']:6.2f} {a['x']:12.6f} {b['x']:12.6f} {a['y']:12.6f} {b['y']:12.6f}")
     t10 = res["t_theta_10deg"]
     t10 = "not reached" if t10 is None else f"{t10:.4f} s"
@@ -145,13 +146,13 @@ def main(argv=None):
           f"{t10} (rigid {res['t_theta_10deg_rigid']:.4f} s)")
     print(f"max |flexible - rigid| of {tip}: X {cmp_['max_dx']:.5f} m (paper 0.0065), "
           f"Y {cmp_['max_dy']:.5f} m (paper 0.0059)")
-    print(f"max Y spread of a2..{tip}: {cmp_['y_spread_max']:.5f} m at {cmp_['t_y_spread_max']:.2f} s "
-          f"(paper 0.00504 m at 11.39 s)")
-    print(f"peak X velocity of {tip} at {cmp_['t_vx_peak']:.2f} s (rigid {cmp_['t_vx_peak_rigid']:.2f} "
-          "s; paper 10.8-10.9 s)")
+    print(f"max Y spread of a2..{tip}: {cmp_['y_spread_max']:.5f} m at "
+          f"{cmp_['t_y_spread_max']:.2f} s (paper 0.00504 m at 11.39 s)")
+    print(f"peak X velocity of {tip} at {cmp_['t_vx_peak']:.2f} s "
+          f"(rigid {cmp_['t_vx_peak_rigid']:.2f} s; paper 10.8-10.9 s)")
     print(f"largest hinge gap {max(res['hinge_gap']):.3e} m; {res['steps']} steps, "
-          f"{res['newton_iterations']} Newton iterations, time loop {res['wall_time_solve']:.2f} s, "
-          f"total {res['wall_time_total']:.2f} s")
+          f"{res['newton_iterations']} Newton iterations, "
+          f"time loop {res['wall_time_solve']:.2f} s, total {res['wall_time_total']:.2f} s")
     out = {
         "a4" if tip == "a4" else tip: every(res["points"][tip]),
         ("a4_rigid" if tip == "a4" else tip + "_rigid"): every(res["rigid"][tip]),

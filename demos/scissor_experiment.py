@@ -83,8 +83,8 @@ def main(argv=None):
           f"{res['wall_time_total']:.2f} s")
     keys = ("t", "x", "y", "vx", "vy", "ax", "ay")
     out = {
-        "P": [dict(zip(keys, map(float, row))) for row in f[::10]],
-        "P_rigid": [dict(zip(keys, map(float, row))) for row in r[::10]],
+        "P": [dict(zip(keys, map(float, row), strict=False)) for row in f[::10]],
+        "P_rigid": [dict(zip(keys, map(float, row), strict=False)) for row in r[::10]],
         "displacement_x_final": float(dxf[-1]), "displacement_x_final_rigid": float(dxr[-1]),
         "max_flexible_rigid_x": gap, "dofs": res["dofs"], "dofs_reduced": res["dofs_reduced"],
         "steps": res["steps"], "newton_iterations": res["newton_iterations"],

@@ -16,7 +16,7 @@ Printed: amplification max|tip y| / static per tau, against the
 single-mode estimate 1 + 1/sqrt(1 + (omega1 tau)^2) (first mode only; the
 higher modes add a little). rho_inf = 0.9: the shock also excites the axial and
 section modes (periods of microseconds); without numerical damping (rho_inf = 1)
-the nonlinear step run diverged after about 5 periods, so they are damped; the
+the nonlinear step run diverges after about 5 periods, so they are damped; the
 first mode, at omega h = 0.06, keeps its amplitude.
 
 Run:  scripts/inenv python3 demos/thermal_bending.py [--elements 4] [--g0 1000]
@@ -40,7 +40,10 @@ L = 1.0
 
 
 def first_period(section=PAPER_SECTION, material=TABLE4):
-    """Euler-Bernoulli first period of the cantilever: T1 = 2 pi / (1.8751^2 sqrt(EI/(rho A L^4)))."""
+    """Euler-Bernoulli first period of the cantilever.
+
+    T1 = 2 pi / (1.8751^2 sqrt(EI/(rho A L^4))).
+    """
     w = 1.8751041**2 * math.sqrt(material.E * section.I / (material.rho * section.area * L**4))
     return 2 * math.pi / w
 
@@ -87,8 +90,8 @@ def main(argv=None):
     static = -(1 - math.cos(k * L)) / k
     print(f"Boom: 1 m tube cantilever, {args.elements} non-locking elements, T1 = {T1:.5f} s, "
           f"g0 = {args.g0} K/m, static tip deflection {static:.6e} m")
-    print(f"{'tau/T1':>7s} {'max |tip y| (m)':>16s} {'amplification':>14s} {'1-mode estimate':>16s} "
-          f"{'rigid bar':>10s}")
+    print(f"{'tau/T1':>7s} {'max |tip y| (m)':>16s} {'amplification':>14s} "
+          f"{'1-mode estimate':>16s} {'rigid bar':>10s}")
     out = {"T1": T1, "static_tip_y": static, "cases": []}
     curves = []
     for tau_rel in (float(x) for x in args.taus.split(",")):

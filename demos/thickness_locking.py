@@ -113,7 +113,7 @@ def main(argv=None):
         a = np.linspace(-L / (2 * R), L / (2 * R), 60)
         ax.plot(L / 2 + R * np.sin(a), -R * (np.cos(a) - np.cos(L / (2 * R))), "k-",
                 label="exact arc, kappa = M/EI")
-        for (name, rc), style in zip(curves.items(), ("r--", "b:", "m-.", "c-")):
+        for (name, rc), style in zip(curves.items(), ("r--", "b:", "m-.", "c-"), strict=False):
             ax.plot(rc[:, 0], rc[:, 1], style, lw=2, label=name)
         ax.set(xlabel="X (m)", ylabel="Y (m)", title="Table 3: simply supported beam, end moments")
         ax.legend(fontsize=8)

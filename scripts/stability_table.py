@@ -62,7 +62,8 @@ def main():
              "a test per row (a subset of this grid). Criteria are in `ancf_ufl/envelope.py`.", ""]
     total = sum(len(v[1]) for v in groups.values())
     passed = sum(r["passed"] for v in groups.values() for r in v[1])
-    lines += [f"Cases tried: {total}; passed: {passed}; outside the envelope: {total - passed}.", ""]
+    lines += [f"Cases tried: {total}; passed: {passed}; "
+              f"outside the envelope: {total - passed}.", ""]
     for name, (keys, rows) in groups.items():
         lines += [f"## {name}", "", "| " + " | ".join(keys) + " | within |",
                   "|" + "---|" * (len(keys) + 1)]

@@ -100,7 +100,7 @@ def test_second_order_and_period_elongation(rho):
         assert ga.a.getValue(0) == pytest.approx(-(omega**2))  # consistent a0
         qs = []
         # end at a zero of cos: there the error is first order in the phase error (O(h^2))
-        ga.run(3.25 * T, lambda t, q, v, a: qs.append((t, q.getValue(0))))
+        ga.run(3.25 * T, lambda t, q, v, a, qs=qs: qs.append((t, q.getValue(0))))
         qs = np.array(qs)
         errs.append(abs(qs[-1, 1] - math.cos(omega * 3.25 * T)))
         # period elongation: the principal eigenvalue's phase of the reference matrix

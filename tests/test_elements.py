@@ -145,7 +145,8 @@ def test_classical_hermite_cells_consistent_along_bars():
     """The construction that makes shared Hermite slopes valid: uniform, aligned cells."""
     m = BeamModel([Bar((0, 0), (1, 0.5), 5), Bar((2, 2), (1, 1), 3)], "classical", TABLE1, SEC)
     x = m.mesh.geometry.x[:, :2]
-    dm = m.mesh.geometry.dofmaps[0] if hasattr(m.mesh.geometry, "dofmaps") else m.mesh.geometry.dofmap
+    dm = (m.mesh.geometry.dofmaps[0] if hasattr(m.mesh.geometry, "dofmaps")
+          else m.mesh.geometry.dofmap)
     for b, bar in enumerate(m.bars):
         cells = np.flatnonzero(m.cell_bar == b)
         vec = x[dm[cells, 1]] - x[dm[cells, 0]]

@@ -92,7 +92,8 @@ def test_nan_is_detected_with_the_time_it_appeared():
     from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
     from ancf_ufl.solvers import BeamProblem, ConvergenceError, GeneralizedAlpha
 
-    model = BeamModel([Bar((0, 0), (1, 0), 2)], "nonlocking", TABLE1, RectangularSection(0.02, 0.02))
+    model = BeamModel([Bar((0, 0), (1, 0), 2)], "nonlocking", TABLE1,
+                      RectangularSection(0.02, 0.02))
     model.clamp(0, 0.0)
     model.add_force(0, 1.0, (0.0, -1.0))
     ga = GeneralizedAlpha(BeamProblem(model, load=lambda t: m.nan if t > 0.0105 else 1.0),

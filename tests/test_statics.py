@@ -5,8 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from ancf_ufl import TABLE1, Bar, BeamModel, ConvergenceError, Material, RectangularSection
-from ancf_ufl import StaticSolver
+from ancf_ufl import (
+    TABLE1,
+    Bar,
+    BeamModel,
+    ConvergenceError,
+    Material,
+    RectangularSection,
+    StaticSolver,
+)
 from ancf_ufl import analytic as an
 
 from .conftest import matrix_info

@@ -190,9 +190,11 @@ def test_parallel_deployment_equals_serial():
     assert d[:, 5:7].max() < 1e-6  # accelerations: round-off / (beta dt^2), measured 6e-8
 
 
-@pytest.mark.parametrize("name,length,dofs", [("scissor3_L1_1el.msh", 1.0, 70),
-                                              ("scissor3_L0.5_1el.msh", 0.5, 70),
-                                              ("scissor3_L1_2el.msh", 1.0, 2 * 3 * bar_dofs(2) - 14)])
+@pytest.mark.parametrize("name,length,dofs", [
+    ("scissor3_L1_1el.msh", 1.0, 70),
+    ("scissor3_L0.5_1el.msh", 0.5, 70),
+    ("scissor3_L1_2el.msh", 1.0, 2 * 3 * bar_dofs(2) - 14),
+])
 def test_shipped_meshes_load(name, length, dofs):
     from pathlib import Path
 
