@@ -1,9 +1,9 @@
-"""The substructuring LU's solve in C: one call per solve instead of a dozen NumPy calls.
+"""The substructuring LU's solve in C: one call per solve, not a dozen NumPy calls.
 
 Between the heavy C work of a Newton iteration (assembly, the triangular solves), a
-small NumPy operation in Python costs 10 to 100 us instead of 1 us (its code and data
-are no longer in the caches): the Woodbury solve of :class:`SubstructureLU` made about
-ten of them, 70 to 90 us per solve on the 100-SLE array, a third of its own work. Here
+small NumPy operation in Python costs 10 to 100 us rather than 1 us (its code and data
+are out of the caches): the NumPy Woodbury solve of :class:`SubstructureLU` makes about
+ten of them per solve (docs/performance.md compares the two solves). Here
 the whole solve (local triangular solves, U^T y, the one exchange of |Gamma| numbers,
 the low-rank correction) is one C function, compiled with cffi on first use against
 the PETSc and MPI that petsc4py runs on, and kept in a cache
@@ -246,3 +246,45 @@ def load(comm=None):
         except ImportError:
             pass
     return _LIB or None
+
+
+def status(comm=None) -> tuple[bool, str]:
+    """Whether the solve runs in C, and why (for ``ancf-ufl info``): ``(True, the compiled
+    module's path)`` when :func:`load` gives the module, else ``(False, the reason)``.
+
+    Calls :func:`load` (collective over ``comm``; it builds the cache when missing, the only
+    side effect). When that found no module, the build (or the import) is tried once more,
+    on rank 0, only to tell the compiler's (or the loader's) error."""
+    lib = load(comm)
+    from petsc4py import PETSc
+
+    key = hashlib.sha1((SOURCE + CDEF + str(FLAGS) + str(PETSc.Sys.getVersion()))
+                       .encode()).hexdigest()[:12]  # (as load's)
+    name = f"_ancf_woodbury_{key}"
+    where = _cache_dir()
+    target = where / (name + importlib.machinery.EXTENSION_SUFFIXES[0])
+    if lib is not None:
+        return True, str(target)
+    if os.environ.get("ANCF_UFL_NATIVE_SOLVE", "1") == "0":
+        return False, "switched off by ANCF_UFL_NATIVE_SOLVE=0"
+    if comm is not None and comm.rank != 0:
+        return False, "see rank 0"
+
+    def last_line(err):
+        lines = [s.strip() for s in str(err).splitlines() if s.strip()]
+        text = lines[-1] if lines else ""
+        return f"{type(err).__name__}: {text}"[:200]
+
+    if not target.exists():
+        try:
+            where.mkdir(parents=True, exist_ok=True)
+            _build(name, where)
+        except Exception as err:  # noqa: BLE001 (the reason is all we want)
+            return False, f"build failed in {where} ({last_line(err)})"
+        return False, "the build failed at first and worked on a second try (used next time)"
+    try:
+        spec = importlib.util.spec_from_file_location(name, target)
+        spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    except ImportError as err:
+        return False, f"{target} does not load ({last_line(err)})"
+    return False, f"{target} loads only now (used next time)"
