@@ -18,6 +18,10 @@ def pyplot():
 
 
 def save(fig, path, dpi=110):
+    """Write ``fig`` to ``path`` (its folder is made if missing) and close it."""
+    from pathlib import Path
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     pyplot().close(fig)
@@ -105,7 +109,13 @@ def plot_results(results_dir, out_dir=None):
     if "kinetic" in col:
         fig, ax = plt.subplots(figsize=(7, 4))
         T, U, V = (data[:, col[c]] for c in ("kinetic", "strain", "gravity"))
-        for y, lab in ((T, "kinetic"), (U, "strain"), (V, "gravity"), (T + U + V, "total")):
+        V = V - V[0]  # the potential's change
+        W = data[:, col["work"]] if "work" in col else np.zeros_like(T)
+        curves = [(T, "kinetic"), (U, "strain"), (V, "gravity (change)")]
+        if np.any(W):
+            curves.append((W, "work of the loads"))
+        curves.append((T + U + V - W, "kinetic + strain + gravity - work"))
+        for y, lab in curves:
             ax.plot(data[:, 0], y, label=lab)
         ax.set(xlabel="t (s)", ylabel="energy (J)", title="energies")
         ax.legend()
@@ -120,8 +130,8 @@ def plot_results(results_dir, out_dir=None):
         written.append(out / "fig14.png")
     if summary["kind"] == "scissor_array":
         from .rigid import RigidScissorArray
-        from .simulation import _material, _section
         from .scene import parse_scene
+        from .simulation import _material, _section
 
         sc = parse_scene((d / "scene.toml").read_text())
         geo, dr = sc["geometry"], sc["drive"]

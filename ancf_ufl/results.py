@@ -1,52 +1,79 @@
-"""The results directory of a run: complete or not at all.
+"""The results folder of a run: complete or not at all.
 
-Everything is first written to ``DIR.partial`` and renamed to ``DIR`` at the end (the
-old ``DIR`` is replaced), so a results directory is never half written; an interrupted
-run leaves only ``DIR.partial`` (with its last checkpoint, to restart from). Files:
+Everything is first written to ``DIR.partial`` and renamed to ``DIR`` at the end
+(:mod:`ancf_ufl.outdir` says which folders may be replaced), so a results folder is never
+half written; an interrupted run leaves ``DIR.partial`` with its last checkpoint, which
+``--restart`` continues. Files of a finished folder:
 
 - ``series.csv`` and ``series.npz``: a row per output time (positions, velocities,
-  accelerations and section thickness of the requested points, energies, the largest
-  hinge gap, theta for scissor arrays), written by rank 0; the npz file also holds the
-  sampled centre lines of all bars at the VTX times (``shape_t``, ``shape_xy``);
+  accelerations and section thickness of the requested points, energies, the work of the
+  loads, the largest hinge gap, theta for scissor arrays), written by rank 0; the npz file
+  also holds the sampled centre lines of all bars at the VTX times (``shape_t``,
+  ``shape_xy``);
 - ``bars.bp``: the displacement r_c - X and the section vector r_y of every bar, in
   vector P3 Lagrange, for ParaView (``dolfinx.io.VTXWriter``, collective; open it with
-  the ADIOS2 reader and apply "Warp By Vector" with ``displacement``);
-- ``summary.json``: status (complete | incomplete), why it stopped, DOFs, steps, Newton
+  the ADIOS2 reader and apply "Warp By Vector" with ``displacement``). The frames are kept
+  in memory (and in the checkpoints) and written when the run ends, so a restarted run's
+  file holds the whole history;
+- ``summary.json``: ``format`` (:data:`~ancf_ufl.outdir.RESULTS_FORMAT`), status
+  (complete | incomplete | diverged | interrupted), why it stopped, DOFs, steps, Newton
   iterations, wall times, the final state;
 - ``scene.toml`` (the scene as given) and ``petsc_options.txt`` (every option in the
   database at the end of the run);
-- ``checkpoint.npz``: q, v, a, t (and the rows so far) of the last checkpoint.
+- ``checkpoint.npz``: the last state that passed the run's checks (q, v, a, t), with the
+  rows, shapes and VTX frames up to it.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import shutil
-from pathlib import Path
+import zipfile
 
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from . import outdir as od
+
+CHECKPOINT_FORMAT = "ancf-ufl-checkpoint/1"
+
+
+class CheckpointError(ValueError):
+    """A --restart file that cannot continue this run: the message names it and a fix."""
+
+
+class Snapshot:
+    """A copy of an accepted state and of how much output it had produced: what a
+    checkpoint writes. ``q``, ``v``, ``a``: the owned entries of this rank."""
+
+    def __init__(self, ga, n_owned, counts):
+        def owned(vec):
+            with vec.localForm() as vl:
+                return np.array(vl.array[:n_owned])
+
+        self.q, self.v, self.a = owned(ga.q), owned(ga.v), owned(ga.a)
+        self.t, self.steps, self.newton, self.dt = ga.t, ga.steps, ga.newton_iterations, ga.dt
+        self.rows, self.shapes, self.frames = counts
+
 
 class Results:
-    def __init__(self, outdir, model, columns, scene_text, comm=MPI.COMM_WORLD, vtx=True):
-        self.final = Path(outdir)
-        self.tmp = self.final.with_name(self.final.name + ".partial")
+    """Rows, shapes and VTX frames of a run, written into ``target.partial`` (see
+    :func:`ancf_ufl.outdir.prepare`) and moved to ``target.final`` by :meth:`finish`."""
+
+    def __init__(self, target: od.Target, model, columns, scene_text, comm=MPI.COMM_WORLD,
+                 vtx=True):
+        self.target = target
+        self.tmp = target.partial
         self.comm, self.model, self.columns = comm, model, list(columns)
         self.scene_text = scene_text
-        if comm.rank == 0:
-            if self.tmp.exists():
-                shutil.rmtree(self.tmp)
-            self.tmp.mkdir(parents=True)
-        comm.barrier()
         self.rows = []
-        self.shapes = []
-        self.vtx = None
+        self.shapes = []  # (t, [sampled centre line of each bar])
+        self.frames = []  # (t, u array, r_y array): this rank's local P3 values
+        self.vtx = vtx
+        self.last_good = None
         if vtx:
             import dolfinx.fem as fem
-            import dolfinx.io
             import ufl
 
             P3 = fem.functionspace(model.mesh, ("Lagrange", 3, (2,)))
@@ -56,102 +83,157 @@ class Results:
             self._X.interpolate(fem.Expression(ufl.SpatialCoordinate(model.mesh),
                                                P3.element.interpolation_points))
             self._subs = (model.q.sub(0), model.q.sub(1))
-            self.vtx = dolfinx.io.VTXWriter(comm, str(self.tmp / "bars.bp"), [self.u, self.ry],
-                                            engine="BP4")
 
     def row(self, r):
         self.rows.append([float(x) for x in r])
 
     def vtx_write(self, t, q):
-        """The deformed bars at time t: VTX, and centre-line samples for the shape plots."""
-        shape = self.model.sample(8)  # collective
+        """The deformed bars at time t: a VTX frame, and centre-line samples for the shape
+        plots (collective)."""
+        shape = self.model.sample(8)
         self.shapes.append((float(t), [rc for _, rc, _ in shape]))
-        if self.vtx is None:
+        if not self.vtx:
             return
         self.u.interpolate(self._subs[0])
         self.u.x.array[:] -= self._X.x.array
         self.ry.interpolate(self._subs[1])
-        self.vtx.write(float(t))
+        self.frames.append((float(t), self.u.x.array.copy(), self.ry.x.array.copy()))
 
     # -- checkpoints ------------------------------------------------------------------
-    def _owned(self, vec):
-        n = self.model.n_owned
-        with vec.localForm() as vl:
-            return np.array(vl.array[:n])
+    def mark_good(self, ga):
+        """Remember the state of ``ga`` as one that passed the run's checks: the next
+        checkpoint writes it."""
+        self.last_good = Snapshot(ga, self.model.n_owned,
+                                  (len(self.rows), len(self.shapes), len(self.frames)))
 
-    def checkpoint(self, ga, final=False):
-        """State (q, v, a, t) and the rows so far, gathered on rank 0 (atomic write)."""
-        parts = [self.comm.gather(self._owned(x), root=0) for x in (ga.q, ga.v, ga.a)]
+    def checkpoint(self):
+        """Write the last good state (see :meth:`mark_good`) with the rows, shapes and
+        frames up to it, gathered on rank 0 (an atomic rename). No good state: nothing."""
+        s = self.last_good
+        if s is None:
+            return
+        nr, ns, nf = s.rows, s.shapes, s.frames
+        parts = {k: self.comm.gather(getattr(s, k), root=0) for k in "qva"}
+        fr = self.frames[:nf]
+        uu = self.comm.gather(np.array([f[1] for f in fr]), root=0)
+        yy = self.comm.gather(np.array([f[2] for f in fr]), root=0)
         if self.comm.rank == 0:
-            path = self.tmp / "checkpoint.npz"
+            path = self.tmp / od.CHECKPOINT
             tmp = self.tmp / "checkpoint.tmp.npz"
-            np.savez(tmp, t=ga.t, steps=ga.steps, newton=ga.newton_iterations, dt=ga.dt,
-                     ranks=self.comm.size, rows=np.array(self.rows),
-                     **{f"{name}{r}": p[r] for name, p in zip("qva", parts)
-                        for r in range(self.comm.size)})
+            shp = self.shapes[:ns]
+            extra = {}
+            if shp:
+                extra = {"shape_t": np.array([t for t, _ in shp]),
+                         "shape_xy": np.array([np.concatenate(b) for _, b in shp])}
+            rows = np.array(self.rows[:nr]) if nr else np.zeros((0, len(self.columns)))
+            arrays = {f"{k}{r}": parts[k][r] for k in "qva" for r in range(self.comm.size)}
+            arrays.update({f"u{r}": uu[r] for r in range(self.comm.size)})
+            arrays.update({f"ry{r}": yy[r] for r in range(self.comm.size)})
+            np.savez(tmp, format=CHECKPOINT_FORMAT, t=s.t, steps=s.steps, newton=s.newton,
+                     dt=s.dt, ranks=self.comm.size, n_owned=self.model.num_dofs,
+                     columns=np.array(self.columns), rows=rows,
+                     frame_t=np.array([f[0] for f in fr]), **extra, **arrays)
             os.replace(tmp, path)
 
     def load_checkpoint(self, path, ga):
-        """Continue from a checkpoint: (q, v, a, t) and the rows so far. The time step may
-        differ (a retry with a smaller dt after a failure); the number of ranks may not."""
-        from .scene import SceneError
-
+        """Continue from a checkpoint: (q, v, a, t), the rows, shapes and frames so far.
+        The time step may differ (a retry with a smaller dt after a failure); the number of
+        ranks and the model may not. Raises :class:`CheckpointError` on every rank alike."""
         err, data = None, None
         if self.comm.rank == 0:
             try:
-                with np.load(path) as z:
+                with np.load(path, allow_pickle=False) as z:
                     data = {k: z[k] for k in z.files}
-                if int(data["ranks"]) != self.comm.size:
+                if str(data.get("format")) != CHECKPOINT_FORMAT:
+                    err = (f"--restart {path}: not a checkpoint of ancf-ufl run (no format "
+                           f"{CHECKPOINT_FORMAT}); give the checkpoint.npz of a results or "
+                           "work folder")
+                elif int(data["ranks"]) != self.comm.size:
                     err = (f"--restart {path}: written by {int(data['ranks'])} MPI ranks, this "
                            f"run has {self.comm.size}; restart with mpirun -n {int(data['ranks'])}")
-            except (OSError, KeyError, ValueError) as e:
-                err = f"--restart {path}: not a checkpoint of ancf-ufl ({e})"
+                elif int(data["n_owned"]) != self.model.num_dofs or \
+                        [str(c) for c in data["columns"]] != self.columns:
+                    err = (f"--restart {path}: the checkpoint is of another model or other "
+                           "outputs; restart with the scene it was written with")
+            except FileNotFoundError:
+                err = f"--restart {path}: file not found"
+            except IsADirectoryError:
+                err = f"--restart {path}: is a folder; give its checkpoint.npz"
+            except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
+                err = (f"--restart {path}: not a readable checkpoint of ancf-ufl "
+                       f"({type(e).__name__}: {e}); it may be truncated")
         err = self.comm.bcast(err, root=0)
         if err:
-            raise SceneError(err)
+            raise CheckpointError(err)
         data = self.comm.bcast(data, root=0)
         r = self.comm.rank
-        for name, vec in zip("qva", (ga.q, ga.v, ga.a)):
+        for name, vec in zip("qva", (ga.q, ga.v, ga.a), strict=True):
             arr = data[f"{name}{r}"]
             if len(arr) != self.model.n_owned:
-                raise SceneError(f"--restart {path}: the checkpoint is for another model")
+                raise CheckpointError(f"--restart {path}: the checkpoint is for another model")
             with vec.localForm() as vl:
                 vl.array[:len(arr)] = arr
             vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        ga.t, ga.steps, ga.newton_iterations = float(data["t"]), int(data["steps"]), int(data["newton"])
+        ga.t, ga.steps = float(data["t"]), int(data["steps"])
+        ga.newton_iterations = int(data["newton"])
         self.rows = [list(x) for x in data["rows"]] if data["rows"].size else []
+        self.shapes = []
+        if "shape_t" in data:
+            sizes = [len(rc) for _, rc, _ in self.model.sample(8)]
+            cuts = np.cumsum(sizes)[:-1]
+            self.shapes = [(float(t), np.split(xy, cuts))
+                           for t, xy in zip(data["shape_t"], data["shape_xy"], strict=True)]
+        self.frames = []
+        if self.vtx:
+            uu, yy = data[f"u{r}"], data[f"ry{r}"]
+            self.frames = [(float(t), uu[k], yy[k]) for k, t in enumerate(data["frame_t"])]
+        self.mark_good(ga)
 
     # -- the end ------------------------------------------------------------------------
-    def discard(self):
-        """Remove DIR.partial after a run that raised. On one rank the VTX file is closed
-        first: its writer would otherwise write into the removed directory at exit, and
-        ADIOS2 aborts the process there. (On several ranks the caller aborts the run
-        right after: closing is collective, and the other ranks may be elsewhere.)"""
-        if self.vtx is not None and self.comm.size == 1:
-            self.vtx.close()
-            self.vtx = None
-        if self.comm.rank == 0:
-            shutil.rmtree(self.tmp, ignore_errors=True)
+    def _write_vtx(self):
+        """bars.bp from the frames (collective)."""
+        if not self.vtx or not self.frames:
+            return
+        import dolfinx.io
+
+        w = dolfinx.io.VTXWriter(self.comm, str(self.tmp / "bars.bp"), [self.u, self.ry],
+                                 engine="BP4")
+        for t, u, ry in self.frames:
+            self.u.x.array[:] = u
+            self.ry.x.array[:] = ry
+            w.write(t)
+        w.close()
+
+    def _write_tables(self, summary):
+        rows = np.array(self.rows) if self.rows else np.zeros((0, len(self.columns)))
+        shapes = {}
+        if self.shapes:
+            shapes = {"shape_t": np.array([t for t, _ in self.shapes]),
+                      "shape_xy": np.array([np.concatenate(bars) for _, bars in self.shapes])}
+        np.savez(self.tmp / "series.npz", columns=np.array(self.columns), data=rows, **shapes)
+        np.savetxt(self.tmp / "series.csv", rows, delimiter=",", header=",".join(self.columns),
+                   comments="", fmt="%.12g")
+        (self.tmp / "scene.toml").write_text(self.scene_text)
+        opts = PETSc.Options().getAll()
+        (self.tmp / "petsc_options.txt").write_text(
+            "".join(f"-{k} {v}\n".replace(" \n", "\n") for k, v in sorted(opts.items())))
+        summary = {"format": od.RESULTS_FORMAT, **summary}
+        (self.tmp / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
 
     def finish(self, summary):
-        """Write the tables and the summary, close the VTX file, move DIR.partial to DIR."""
-        if self.vtx is not None:
-            self.vtx.close()
+        """Write the tables, the summary and bars.bp, then move DIR.partial to DIR
+        (collective)."""
+        self._write_vtx()
         if self.comm.rank == 0:
-            rows = np.array(self.rows) if self.rows else np.zeros((0, len(self.columns)))
-            shapes = {}
-            if self.shapes:
-                shapes = {"shape_t": np.array([t for t, _ in self.shapes]),
-                          "shape_xy": np.array([np.concatenate(bars) for _, bars in self.shapes])}
-            np.savez(self.tmp / "series.npz", columns=np.array(self.columns), data=rows, **shapes)
-            np.savetxt(self.tmp / "series.csv", rows, delimiter=",", header=",".join(self.columns),
-                       comments="", fmt="%.12g")
-            (self.tmp / "scene.toml").write_text(self.scene_text)
-            opts = PETSc.Options().getAll()
-            (self.tmp / "petsc_options.txt").write_text(
-                "".join(f"-{k} {v}\n".replace(" \n", "\n") for k, v in sorted(opts.items())))
-            (self.tmp / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
-            if self.final.exists():
-                shutil.rmtree(self.final)
-            os.replace(self.tmp, self.final)
+            self._write_tables(summary)
+            od.replace_final(self.target)
+        self.comm.barrier()
+
+    def keep_partial(self, summary):
+        """An interrupted run: the last good checkpoint and the tables so far stay in
+        DIR.partial (its lock is released) for --restart (collective)."""
+        self.checkpoint()
+        if self.comm.rank == 0:
+            self._write_tables(summary)
+            od.release(self.target)
         self.comm.barrier()

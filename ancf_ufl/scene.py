@@ -12,8 +12,8 @@ A scene maps one to one onto the Python API (docs/scenes.md)::
     [loads]     per kind: tip_force, moment, line_load ...
     [drive]     scissor arrays: type = "force" (force) | "prescribed" (duration, theta_end)
     [[supports]] / [[forces]]   framework scenes: point = "b1", type = "pin" ...
-    [solver]    type = "static" (linear, increment) | "dynamic" (dt, t_end, rho_inf,
-                theta_final)
+    [solver]    type = "static" (linear, min_increment) | "dynamic" (dt, t_end, rho_inf,
+                theta_final, energy_tol)
     [output]    every, points, vtx, vtx_every, energies
     [petsc]     any PETSc option, without the leading dash (prefixes ancf_static_, ancf_dyn_)
 
@@ -66,6 +66,8 @@ COMMON = {
         "t_end": (NUM, 1.0, (0.0, 1e9)),
         "rho_inf": (NUM, 0.9, (0.0, 1.0, "closed")),
         "theta_final": (NUM, None, (-90.0, 90.0)),
+        "min_increment": (NUM, 1e-4, (1e-12, 1.0, "closed")),
+        "energy_tol": (NUM, 0.05, (0.0, 1e6)),
     },
     "output": {
         "every": (NUM, 0.01, (0.0, 1e9)),
@@ -130,7 +132,8 @@ def _check(where, key, value, spec):
     if typ in (NUM, INT):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                 (typ == INT and not isinstance(value, int)):
-            raise SceneError(f"{name} = {value!r}: must be a{'n integer' if typ == INT else ' number'}")
+            article = "an integer" if typ == INT else "a number"
+            raise SceneError(f"{name} = {value!r}: must be {article}")
         if not math.isfinite(value):
             raise SceneError(f"{name} = {value!r}: must be finite")
         if check is not None:
@@ -200,6 +203,9 @@ def parse_scene(text: str, path: Path | None = None) -> Scene:
     if "kind" not in raw:
         raise SceneError(f"kind is required: one of {', '.join(KINDS)}")
     kind = raw.pop("kind")
+    if not isinstance(kind, str):
+        raise SceneError(f"kind = {kind!r}: must be a string, one of {', '.join(KINDS)}, "
+                         "e.g. kind = \"pendulum\"")
     if kind not in KINDS:
         raise SceneError(f"kind = {kind!r}: not a scene kind{_closest(str(kind), KINDS)}")
     spec = KINDS[kind]
@@ -254,8 +260,21 @@ def _cross_checks(kind, t):
 
 
 def load_scene(path) -> Scene:
+    """Read and check a scene file (UTF-8, a byte-order mark allowed)."""
     path = Path(path)
+    if path.is_dir():
+        raise SceneError(f"scene file {path}: is a folder; give the path of a .toml scene "
+                         "inside it (examples in demos/scenes/)")
     if not path.is_file():
         raise SceneError(f"scene file {path} not found; give the path of a .toml scene "
                          "(examples in demos/scenes/)")
-    return parse_scene(path.read_text(), path)
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise SceneError(f"scene file {path}: cannot be read ({e.strerror})") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise SceneError(f"scene file {path}: not UTF-8 text (byte 0x{data[e.start]:02x} at "
+                         f"offset {e.start}); save it as UTF-8") from None
+    return parse_scene(text, path)

@@ -29,6 +29,10 @@ def _material(t):
 
 def _section(t):
     if t["type"] == "hollow":
+        if 2 * t["t"] >= min(t["b"], t["h"]):
+            raise SceneError(f"section.t = {t['t']:g}: the wall of type = \"hollow\" must be "
+                             f"thinner than half of min(b, h) (t < {min(t['b'], t['h']) / 2:g});"
+                             " for a solid bar use type = \"rectangle\"")
         return HollowSection(b=t["b"], h=t["h"], t=t["t"])
     return RectangularSection(b=t["b"], h=t["h"])
 
@@ -135,9 +139,12 @@ class Simulation:
 
         for e in scene["supports"]:
             b, fr = node(e, "supports")
-            {"pin": lambda: m.pin(b, fr), "clamp": lambda: m.clamp(b, fr),
-             "slider_x": lambda: m.slider(b, fr, "x"),
-             "slider_y": lambda: m.slider(b, fr, "y")}[e["type"]]()
+            if e["type"] == "pin":
+                m.pin(b, fr)
+            elif e["type"] == "clamp":
+                m.clamp(b, fr)
+            else:
+                m.slider(b, fr, e["type"][-1])  # slider_x | slider_y
         for e in scene["forces"]:
             m.add_force(*node(e, "forces"), e["value"])
         if not scene["supports"]:
@@ -171,13 +178,13 @@ class Simulation:
         for p in self.points:
             cols += [f"{p}_{c}" for c in ("x", "y", "vx", "vy", "ax", "ay", "thickness")]
         if self.scene["output"]["energies"]:
-            cols += ["kinetic", "strain", "gravity"]
+            cols += ["kinetic", "strain", "gravity", "work"]
         cols += ["hinge_gap"]
         if self.array is not None:
             cols += ["theta"]
         return cols
 
-    def _row(self, t, q, v=None, a=None, energies=None):
+    def _row(self, t, q, v=None, a=None, energies=None, work=0.0):
         m = self.model
         row = [t]
         for p in self.points:
@@ -192,29 +199,48 @@ class Simulation:
             row += [*r, *vel, *acc, th]
         if self.scene["output"]["energies"]:
             row += list(energies) if energies is not None else [0.0, m.strain_energy(), 0.0]
+            row.append(work)
         row.append(m.joint_gap(q))
         if self.array is not None:
             row.append(self.array.deploy_angle(q))
         return row
 
-    def run(self, results, progress=None, checkpoint_every=0, restart=None):
-        """Solve, streaming rows to ``results``; returns the summary dict."""
+    def run(self, results, progress=None, checkpoint_every=0, restart=None, stop=None,
+            after_setup=None):
+        """Solve, streaming rows to ``results``; returns the summary dict.
+
+        ``stop``: an object whose ``requested(steps)`` (collective, called after each step)
+        says to end the run early (an interruption: status "interrupted"). ``after_setup``:
+        called once the solvers exist, before the first step (the CLI checks there that
+        every ``-ancf_*`` option was read).
+        """
         t0 = time.perf_counter()
         sol = self.scene["solver"]
         if sol["type"] == "static":
-            out = self._run_static(results, sol)
+            out = self._run_static(results, sol, after_setup)
         else:
-            out = self._run_dynamic(results, sol, progress, checkpoint_every, restart)
+            out = self._run_dynamic(results, sol, progress, checkpoint_every, restart, stop,
+                                    after_setup)
         out.update(dofs=self.model.num_dofs, dofs_reduced=self.model.num_dofs_reduced,
                    wall_time_total=time.perf_counter() - t0, kind=self.scene.kind,
                    points=self.points)
         return out
 
-    def _run_static(self, results, sol):
+    def _nonfinite(self, row):
+        """The first column of ``row`` that is not finite (the section thickness is NaN by
+        design where r_y is no nodal coordinate, so it is left out), or None."""
+        for c, x in zip(self.columns(), row, strict=True):
+            if not math.isfinite(x) and not c.endswith("_thickness"):
+                return c
+        return None
+
+    def _run_static(self, results, sol, after_setup=None):
         from .solvers import ConvergenceError, StaticSolver
 
         m = self.model
-        solver = StaticSolver(m, linear=sol["linear"])
+        solver = StaticSolver(m, linear=sol["linear"], min_increment=sol["min_increment"])
+        if after_setup is not None:
+            after_setup()
         results.vtx_write(0.0, m.q)
         status, reason = "complete", "load factor 1"
         t = time.perf_counter()
@@ -224,15 +250,30 @@ class Simulation:
             status, reason = "incomplete", str(e)
         if sol["linear"]:
             results.row(self._row(1.0, m.q))
-        results.vtx_write(1.0, m.q)
         final = self._row(1.0, m.q)
+        bad = self._nonfinite(final)
+        if bad is not None:
+            value = final[self.columns().index(bad)]
+            status, reason = "diverged", f"diverged: {bad} is not finite ({value})"
+        else:
+            results.vtx_write(1.0, m.q)
         return {"status": status, "stopped": reason, "steps": len(solver.iterations),
                 "newton_iterations": int(sum(solver.iterations)),
                 "wall_time_solve": time.perf_counter() - t,
-                "final": dict(zip(self.columns(), final))}
+                "final": dict(zip(self.columns(), final, strict=True))}
 
-    def _run_dynamic(self, results, sol, progress, checkpoint_every, restart):
-        from .solvers.dynamic import BeamProblem, GeneralizedAlpha, march
+    def _balance(self, sol):
+        """The energy balance of the run, or None where it is not checked: prescribed
+        drives (their work is not computed), thermal strain (its energy is not
+        mechanical) and moments (their work is not computed)."""
+        m = self.model
+        if m._prescribed or getattr(m, "thermal_strain", None) is not None or m._moments:
+            return None
+        return EnergyBalance(m, sol["energy_tol"])
+
+    def _run_dynamic(self, results, sol, progress, checkpoint_every, restart, stop,
+                     after_setup):
+        from .solvers.dynamic import BeamProblem, ConvergenceError, GeneralizedAlpha, march
 
         m = self.model
         problem = BeamProblem(m)
@@ -241,8 +282,15 @@ class Simulation:
         m.get_state(q0)
         ga.set_initial_state(q0)
         q0.destroy()
+        if after_setup is not None:
+            after_setup()
+        balance = self._balance(sol)
+        if balance is not None:
+            balance.start(ga.q)
         if restart is not None:
             results.load_checkpoint(restart, ga)
+            if balance is not None and results.rows and self.scene["output"]["energies"]:
+                balance.resume(results.rows, self.columns())
         out = self.scene["output"]
         t_end = sol["t_end"]
         if restart is not None and ga.t >= t_end - 0.5 * ga.dt:
@@ -252,15 +300,30 @@ class Simulation:
         if restart is not None:  # the checkpoint's time is in its rows already
             times = [t for t in times if t > ga.t + 1e-9 * sol["dt"]]
         vtx_next = [ga.t if restart is None else ga.t + out["vtx_every"]]
-        energies = out["energies"]
+
+        def check(t, q, v):
+            """Energies, work and the checks of the state at t: the row's extra values, or
+            raise ConvergenceError (the run then stops as diverged)."""
+            e = problem.energies(q, v)
+            w = balance.work(q) if balance is not None else 0.0
+            if balance is not None:
+                why = balance.check(t, e, w)
+                if why:
+                    raise ConvergenceError(why, t)
+            return e, w
 
         def record(t, q, v, a):
-            e = problem.energies(q, v) if energies else None
-            results.row(self._row(t, q, v, a, e))
+            e, w = check(t, q, v)
+            row = self._row(t, q, v, a, e, w)
+            bad = self._nonfinite(row)
+            if bad is not None:
+                raise ConvergenceError(f"{bad} is not finite at t = {t:.6g} s", t)
+            results.row(row)
             if t >= vtx_next[0] - 1e-9 * sol["dt"]:
                 m.set_state(q)
                 results.vtx_write(t, m.q)
                 vtx_next[0] += out["vtx_every"]
+            results.mark_good(ga)
 
         th_f = None if sol["theta_final"] is None else math.radians(sol["theta_final"])
 
@@ -268,7 +331,15 @@ class Simulation:
             if progress is not None:
                 progress(ga.t, ga.steps)
             if checkpoint_every and ga.steps % checkpoint_every == 0:
-                results.checkpoint(ga)
+                if results.last_good is None or results.last_good.steps != ga.steps:
+                    check(ga.t, ga.q, ga.v)
+                    if not all(math.isfinite(x) for x in (ga.q.norm(), ga.v.norm())):
+                        raise ConvergenceError(f"the state is not finite at t = {ga.t:.6g} s",
+                                               ga.t)
+                    results.mark_good(ga)
+                results.checkpoint()
+            if stop is not None and stop.requested(ga.steps):
+                return "interrupted"
             # no NaN check here (a reduction per step): a NaN or Inf in the state makes the
             # next residual non-finite, which SNES reports as a divergence (ConvergenceError)
             if th_f is not None and self.array is not None and \
@@ -279,13 +350,101 @@ class Simulation:
         import ancf_ufl
 
         self.time_to_first_step = time.perf_counter() - ancf_ufl.T_IMPORT
-        reason = march(ga, t_end, times, record, after_step)
-        status = "incomplete" if reason.startswith("diverged") else "complete"
-        results.checkpoint(ga, final=True)
+        try:
+            reason = march(ga, t_end, times, record, after_step)
+        except ConvergenceError as e:  # a check of after_step
+            reason = f"diverged: {e}"
+        status = {"diverged": "diverged", "interrupted": "interrupted"}.get(
+            reason.split(":")[0], "complete")
+        if status == "complete" and (results.last_good is None or
+                                     results.last_good.steps != ga.steps):
+            try:  # the end state passes the checks too, or the run is not complete
+                check(ga.t, ga.q, ga.v)
+                results.mark_good(ga)
+            except ConvergenceError as e:
+                status, reason = "diverged", f"diverged: {e}"
+        if status == "interrupted" and results.last_good is not None and \
+                results.last_good.steps != ga.steps:
+            try:
+                check(ga.t, ga.q, ga.v)
+                results.mark_good(ga)
+            except ConvergenceError:
+                pass  # the last good state stays the checkpoint
+        if status != "interrupted":
+            results.checkpoint()
         m.set_state(ga.q)
-        final = self._row(ga.t, ga.q, ga.v, ga.a, problem.energies(ga.q, ga.v))
+        final = self._row(ga.t, ga.q, ga.v, ga.a, problem.energies(ga.q, ga.v),
+                          balance.work(ga.q) if balance is not None else 0.0)
+        good = results.last_good
         return {"status": status, "stopped": reason, "t_reached": ga.t, "steps": ga.steps,
                 "newton_iterations": ga.newton_iterations, "wall_time_solve": ga.wall_time_solve,
                 "dt": ga.dt, "rho_inf": ga.rho_inf, "modified_newton": ga._auto_lag,
-                "full_newton_retries": ga.retries, "final": dict(zip(self.columns(), final)),
+                "full_newton_retries": ga.retries, "final": dict(zip(self.columns(), final,
+                                                                   strict=True)),
+                "checkpoint_t": None if good is None else good.t,
+                "energy_balance": None if balance is None else balance.summary(),
                 "time_to_first_step": self.time_to_first_step}
+
+
+class EnergyBalance:
+    """kinetic + strain + (gravity - gravity at t = 0) - work of the point forces: constant
+    for a conservative model, decreasing with numerical damping (rho_inf < 1).
+
+    The run stops as diverged when it departs from its start by more than ``tol`` times
+    the largest energy the run has seen so far (max of the kinetic, strain, gravitational
+    change and work magnitudes): solver.energy_tol or -ancf_dyn_energy_tol. The point
+    forces are constant, so their work is f . (r - r0) at their nodes (one reduction).
+    """
+
+    def __init__(self, model, tol):
+        from .solvers.dynamic import real_option
+
+        self.model = model
+        self.tol = real_option("energy_tol", tol)
+        self.nodes = [(b, fr) for b, fr, _ in model._forces]
+        self.f = np.array([f for _, _, f in model._forces]).reshape(-1, 2)
+        self.r0 = None
+        self.E0 = self.V0 = None
+        self.scale = 0.0
+        self.worst = 0.0
+
+    def start(self, q):
+        self.r0 = self.model.values(self.nodes, "r", q) if self.nodes else None
+
+    def resume(self, rows, columns):
+        """The start and the scale seen so far, from the rows of a checkpoint."""
+        c = {k: i for i, k in enumerate(columns)}
+        r = np.asarray(rows)
+        T, U, V, W = (r[:, c[k]] for k in ("kinetic", "strain", "gravity", "work"))
+        self.V0 = float(V[0])
+        self.E0 = float(T[0] + U[0] - W[0])
+        self.scale = float(max(np.abs(T).max(), np.abs(U).max(), np.abs(V - V[0]).max(),
+                               np.abs(W).max()))
+
+    def work(self, q) -> float:
+        if not self.nodes:
+            return 0.0
+        r = self.model.values(self.nodes, "r", q)
+        return float(np.sum(self.f * (r - self.r0)))
+
+    def check(self, t, energies, work):
+        """None, or why the balance is broken at time t."""
+        T, U, V = energies
+        if self.E0 is None:
+            self.V0, self.E0 = V, T + U - work
+        dV = V - self.V0
+        E = T + U + dV - work
+        if not math.isfinite(E):
+            return f"the energy is not finite at t = {t:.6g} s"
+        self.scale = max(self.scale, abs(T), abs(U), abs(dV), abs(work))
+        if self.scale > 0:
+            self.worst = max(self.worst, abs(E - self.E0) / self.scale)
+        if self.scale > 0 and abs(E - self.E0) > self.tol * self.scale:
+            return (f"energy balance broken at t = {t:.6g} s: kinetic + strain + potential - "
+                    f"work moved by {(E - self.E0) / self.scale:+.3g} of the run's largest "
+                    f"energy {self.scale:.3g} J (allowed {self.tol:g}: solver.energy_tol)")
+        return None
+
+    def summary(self):
+        return {"tolerance": self.tol, "largest_departure": self.worst,
+                "energy_scale": self.scale}

@@ -153,9 +153,11 @@ def test_divergence_keeps_the_results_and_exits_3(tmp_path):
     p = ancf("run", sc, "-o", out, "-ancf_dyn_snes_max_it", "1", "-ancf_dyn_snes_rtol", "1e-30",
              "-ancf_dyn_snes_atol", "1e-30", "-ancf_dyn_snes_stol", "0")
     assert p.returncode == 3, p.stderr
-    assert "stopped at t = 0" in p.stderr and "Traceback" not in p.stderr
+    assert p.stderr.startswith("ancf-ufl: diverged at t = 0 s") and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
     s = summary(out)
-    assert s["status"] == "incomplete" and s["stopped"].startswith("diverged")
+    assert s["status"] == "diverged" and s["stopped"].startswith("diverged")
+    assert s["checkpoint_t"] == 0.0  # the last good state: the start
     assert (out / "checkpoint.npz").exists()
 
 

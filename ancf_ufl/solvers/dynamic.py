@@ -42,8 +42,7 @@ import time
 
 from petsc4py import PETSc
 
-from .static import (ConvergenceError, create_snes, factorise_with_plain_solve,
-                     set_default_options)
+from .static import ConvergenceError, create_snes, factorise_with_plain_solve, set_default_options
 
 PREFIX = "ancf_dyn_"
 LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
@@ -58,12 +57,41 @@ DEFAULTS = {
 }  # the PC (LU, or substructuring LU on several ranks) is chosen in GeneralizedAlpha
 
 
+# The real-valued options this module reads: (lowest, highest, lowest included)
+REAL_OPTIONS = {"dt": (0.0, math.inf, False), "t_end": (0.0, math.inf, False),
+                "rho_inf": (0.0, 1.0, True), "adapt_tol": (0.0, math.inf, False),
+                "dt_min": (0.0, math.inf, False), "dt_max": (0.0, math.inf, False),
+                "energy_tol": (0.0, math.inf, False)}
+
+
+def real_option(name: str, default, prefix=PREFIX):
+    """The PETSc option ``-<prefix><name>`` as a float (``default`` when absent), checked
+    against its range in :data:`REAL_OPTIONS`: a missing or non-numeric value, or one
+    out of range, raises ValueError naming the option, the range and a fix."""
+    opts = PETSc.Options()
+    full = prefix + name
+    if not opts.hasName(full):
+        return default
+    raw = opts.getString(full, "")
+    try:
+        value = float(raw)
+    except ValueError:
+        raise ValueError(f"-{full} {raw!r}: needs a number, e.g. -{full} 1e-3") from None
+    lo, hi, closed = REAL_OPTIONS.get(name, (-math.inf, math.inf, True))
+    ok = math.isfinite(value) and (lo <= value if closed else lo < value) and value <= hi
+    if not ok:
+        lo_s = "[" if closed else "("
+        hi_s = "inf)" if hi == math.inf else f"{hi:g}]"
+        raise ValueError(f"-{full} {raw}: allowed {lo_s}{lo:g}, {hi_s}; change the value")
+    return value
+
+
 def time_setting(name: str, given, default: float, prefix=PREFIX) -> float:
     """A time-integration setting: the value given (e.g. a command-line flag) if not None,
     else the PETSc option ``-<prefix><name>`` (dt, t_end, rho_inf), else the default."""
     if given is not None:
         return float(given)
-    return PETSc.Options().getReal(prefix + name, default)
+    return real_option(name, default, prefix)
 
 
 def chung_hulbert(rho_inf: float):
@@ -100,7 +128,7 @@ class GeneralizedAlpha:
         self.dt = float(dt)
         opts = PETSc.Options()
         if rho_inf is None:
-            rho_inf = opts.getReal(prefix + "rho_inf", 0.9)
+            rho_inf = real_option("rho_inf", 0.9, prefix)
         self.rho_inf = rho_inf
         self.am, self.af, self.gamma, self.beta = chung_hulbert(rho_inf)
         user_pc = opts.hasName(prefix + "pc_type")
@@ -125,8 +153,7 @@ class GeneralizedAlpha:
         self._set_iterate = getattr(p, "set_dirichlet", p.set_constrained)
         self.snes = create_snes(p.comm, prefix, self, self.b, self.J)
         # adaptive steps (run() and march()): -ancf_dyn_adapt_tol = allowed local error (m)
-        tol = opts.getReal(prefix + "adapt_tol", 0.0)
-        self.adapt_tol = tol if tol > 0 else None
+        self.adapt_tol = real_option("adapt_tol", None, prefix)
         # Modified Newton by default at fixed steps (the shift is constant): the Jacobian
         # is rebuilt every LAG iterations and kept across steps; a step that fails with a
         # lagged Jacobian is retried with a fresh one. -ancf_dyn_snes_lag_jacobian N (1:
@@ -158,8 +185,11 @@ class GeneralizedAlpha:
         self.retries = 0
         self.newton_iterations = 0
         self.wall_time_solve = 0.0
-        self.dt_min = opts.getReal(prefix + "dt_min", self.dt * 1e-4)
-        self.dt_max = opts.getReal(prefix + "dt_max", self.dt * 100)
+        self.dt_min = real_option("dt_min", self.dt * 1e-4, prefix)
+        self.dt_max = real_option("dt_max", self.dt * 100, prefix)
+        if self.dt_min > self.dt_max:
+            raise ValueError(f"-{prefix}dt_min {self.dt_min:g} > -{prefix}dt_max "
+                             f"{self.dt_max:g}: the smallest step must not exceed the largest")
         self.err = p.create_vector() if self.adapt_tol else None
 
     def _set_lag(self, lag):
@@ -311,7 +341,8 @@ class GeneralizedAlpha:
         grow = None
         if self.adapt_tol:
             self.err.waxpy(-1.0, self.a, a1)
-            eta = h * h * abs(b - 1.0 / 6.0) * self.err.norm(PETSc.NormType.INFINITY) / self.adapt_tol
+            err = self.err.norm(PETSc.NormType.INFINITY)
+            eta = h * h * abs(b - 1.0 / 6.0) * err / self.adapt_tol
             grow = min(2.0, max(0.2, 0.9 * (max(eta, 1e-12)) ** (-1.0 / 3.0)))
             if eta > 1.0 and h > self.dt_min * (1 + 1e-12):
                 self.rejected += 1
@@ -368,10 +399,17 @@ def march(ga, t_end, output_times, record, after_step=None):
     while k[0] < len(outs) and outs[k[0]] < ga.t - eps:
         k[0] += 1
     last = [None]
-    if k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
-        record(ga.t, ga.q, ga.v, ga.a)
-        last[0] = ga.t
-        k[0] += 1
+
+    def due():
+        """Record the state once if output times are due (several due at one step, when
+        they are closer than dt, give one row)."""
+        if k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
+            record(ga.t, ga.q, ga.v, ga.a)
+            last[0] = ga.t
+            while k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
+                k[0] += 1
+
+    due()
 
     def steps():
         if not ga.adapt_tol:
@@ -395,10 +433,7 @@ def march(ga, t_end, output_times, record, after_step=None):
 
     try:
         for _ in steps():
-            while k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
-                record(ga.t, ga.q, ga.v, ga.a)
-                last[0] = ga.t
-                k[0] += 1
+            due()
             reason = after_step(ga) if after_step is not None else None
             if reason:
                 if last[0] is None or last[0] < ga.t:

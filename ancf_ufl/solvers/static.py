@@ -57,11 +57,9 @@ def plain_lu_solve():
     triangular solve instead of its I-node one.
 
     The I-node solve groups rows of equal pattern; on these factors (ANCF nodes give
-    I-nodes of 3 to 4 rows) it is 2 to 3 times slower than the plain one: 100-SLE
-    Jacobian, 4800 rows, 110656 factor nonzeros, 210-290 us per solve against 70-110
-    (``-log_view`` of ``ancf-ufl run``: MatSolve 0.12-0.24 s against 0.067-0.070 s
-    for its 496 solves). The factorisation costs the same. Only the factor's
-    solve changes; a user's ``-mat_no_inode`` (or its absence) elsewhere is kept."""
+    I-nodes of 3 to 4 rows) it is slower than the plain one: 313 against 90 us per solve
+    of the 100-SLE Jacobian (docs/performance.md). The factorisation costs the same. Only
+    the factor's solve changes; a user's ``-mat_no_inode`` (or its absence) elsewhere is kept."""
     opts = PETSc.Options()
     if opts.hasName("mat_no_inode"):
         yield
@@ -106,7 +104,20 @@ class StaticSolver:
         model.compile()
         self.linear = linear
         self.initial_increment = initial_increment
-        self.min_increment = min_increment
+        # -ancf_static_min_increment overrides (the smallest load increment tried)
+        opts = PETSc.Options()
+        name = prefix + "min_increment"
+        if opts.hasName(name):
+            raw = opts.getString(name, "")
+            try:
+                min_increment = float(raw)
+            except ValueError:
+                raise ValueError(f"-{name} {raw!r}: needs a number in (0, 1], e.g. "
+                                 f"-{name} 1e-6") from None
+        if not (isinstance(min_increment, (int, float)) and 0 < min_increment <= 1):
+            raise ValueError(f"min_increment = {min_increment!r}: allowed (0, 1] (a fraction "
+                             "of the load), e.g. 1e-6")
+        self.min_increment = float(min_increment)
         self.max_increment = max_increment
         self.easy_iterations = easy_iterations
         set_default_options(prefix, DEFAULTS)
@@ -187,6 +198,7 @@ class StaticSolver:
                         f"static solve stopped at load factor {lam:.6g}: Newton failed with "
                         f"increment {inc * 2:.3g} (reason {self.snes.getConvergedReason()}); try "
                         f"-{PREFIX}snes_linesearch_type bt, more elements, or a smaller "
-                        "min_increment", lam)
+                        f"solver.min_increment (now {self.min_increment:g}; also "
+                        f"-{PREFIX}min_increment)", lam)
         self._lam = lam
         return m.q

@@ -1,0 +1,212 @@
+"""Where a run writes: the results folder ``DIR``, its work folder ``DIR.partial`` and the
+rules that keep the user's files safe.
+
+A run writes into ``DIR.partial`` and renames it to ``DIR`` when it ends. The rules:
+
+- A folder is only replaced or deleted when it is provably ancf-ufl's: a results folder
+  (``summary.json`` whose ``"format"`` is :data:`RESULTS_FORMAT`) or a work folder (the
+  file :data:`PARTIAL_MARKER` inside). An empty folder may be used as ``DIR``. Anything
+  else is refused (:class:`OutputError`, exit 2) before the run starts, unless
+  ``overwrite`` is given; even then never ``/``, ``$HOME``, the checkout, the current
+  folder or one of its parents.
+- ``DIR`` naming an existing file is refused.
+- A work folder that holds a checkpoint (an interrupted run) is never thrown away: the
+  run is refused with the command that continues it (``--restart``), unless
+  ``overwrite`` is given. ``--restart DIR.partial/checkpoint.npz -o DIR`` continues in
+  the same work folder.
+- ``DIR.partial/lock`` holds the pid and host of the run that writes it: a second run
+  into the same ``DIR`` is refused while that process lives; the lock of a dead process
+  is taken over.
+
+All file-system work happens on rank 0; :func:`prepare` broadcasts the outcome, so every
+rank raises the same error.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+from dataclasses import dataclass
+from pathlib import Path
+
+RESULTS_FORMAT = "ancf-ufl-results/1"
+PARTIAL_MARKER = ".ancf-ufl-partial"
+LOCK = "lock"
+CHECKPOINT = "checkpoint.npz"
+
+
+class OutputError(ValueError):
+    """An output folder that the run may not use: the message names it and a fix."""
+
+
+@dataclass
+class Target:
+    """The folders of one run. ``final``: DIR; ``partial``: DIR.partial (exists, locked by
+    this process on rank 0); ``resumed``: the work folder is an interrupted run's, continued
+    in place (its checkpoint is read, not replaced)."""
+
+    final: Path
+    partial: Path
+    resumed: bool = False
+
+
+def is_results_folder(d: Path) -> bool:
+    """True if ``d`` is a results folder that ancf-ufl wrote (its summary.json says so)."""
+    try:
+        return json.loads((d / "summary.json").read_text()).get("format") == RESULTS_FORMAT
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _protected(d: Path) -> str | None:
+    """Why ``d`` may never be replaced, even with --overwrite (None: it may)."""
+    d = d.resolve()
+    cwd = Path.cwd().resolve()
+    top = Path(__file__).resolve().parents[1]
+    if d == Path(d.anchor):
+        return "the root folder"
+    if d == Path.home().resolve():
+        return "your home folder"
+    if d == cwd or d in cwd.parents:
+        return "the current folder or one of its parents"
+    if d == top or (top / "pyproject.toml").is_file() and d in top.parents:
+        return "the ancf_ufl checkout or one of its parents"
+    if (d / "pyproject.toml").is_file() and (d / "ancf_ufl").is_dir():
+        return "an ancf_ufl checkout"
+    return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _check_lock(partial: Path, name: str):
+    """Refuse if a live process holds ``partial``'s lock."""
+    try:
+        pid_s, host = (partial / LOCK).read_text().split()[:2]
+        pid = int(pid_s)
+    except (OSError, ValueError):
+        return
+    if host == socket.gethostname() and pid != os.getpid() and _alive(pid):
+        raise OutputError(f"-o {name}: {name} is being written by another run (pid {pid}); "
+                          "wait for it to end, or choose another folder with -o")
+
+
+def _write_lock(partial: Path):
+    tmp = partial / f"{LOCK}.{os.getpid()}"
+    tmp.write_text(f"{os.getpid()} {socket.gethostname()}\n")
+    os.replace(tmp, partial / LOCK)
+
+
+def _prepare(outdir, overwrite: bool, restart) -> Target:
+    final = Path(outdir)
+    name = str(outdir)
+    if final.name in ("", ".", ".."):
+        raise OutputError(f"-o {name}: name a folder for the results (e.g. -o results/run1), "
+                          "not . or .. or /")
+    partial = final.with_name(final.name + ".partial")
+    if final.exists() and not final.is_dir():
+        raise OutputError(f"-o {name}: is a file, not a folder; choose a folder name for the "
+                          "results (nothing was written)")
+    if final.is_dir():
+        why = _protected(final)
+        if why:
+            raise OutputError(f"-o {name}: is {why}; results go into a folder of their own, "
+                              "e.g. -o results/run1")
+        if not (is_results_folder(final) or not any(final.iterdir()) or overwrite):
+            raise OutputError(f"-o {name}: exists and is not an ancf-ufl results folder (no "
+                              "summary.json of ours); choose another folder, or give "
+                              "--overwrite to replace it")
+    if partial.exists() and not partial.is_dir():
+        raise OutputError(f"-o {name}: {partial} exists and is a file; move it away")
+    resumed = False
+    if partial.is_dir():
+        _check_lock(partial, name)
+        ours = (partial / PARTIAL_MARKER).is_file()
+        ckpt = partial / CHECKPOINT
+        if restart is not None and ckpt.exists() and \
+                Path(restart).resolve() == ckpt.resolve():
+            resumed = True  # continue the interrupted run in its own folder
+        elif restart is not None and Path(restart).resolve().is_relative_to(partial.resolve()):
+            raise OutputError(f"--restart {restart}: lies inside {partial}, which this run "
+                              f"would replace; use --restart {ckpt}")
+        elif not ours and not overwrite:
+            raise OutputError(f"-o {name}: {partial} exists and was not made by ancf-ufl; "
+                              "move it away, or give --overwrite")
+        elif ckpt.exists() and not overwrite:
+            raise OutputError(f"-o {name}: {partial} holds an interrupted run; continue it with "
+                              f"--restart {ckpt} (and the same -o), or give --overwrite to "
+                              "start afresh")
+        if not resumed:
+            why = _protected(partial)
+            if why:
+                raise OutputError(f"-o {name}: {partial} is {why}")
+            shutil.rmtree(partial)
+    if not resumed:
+        partial.mkdir(parents=True)
+        (partial / PARTIAL_MARKER).write_text("work folder of an ancf-ufl run; renamed to "
+                                              f"{final.name} when the run ends\n")
+    _write_lock(partial)
+    return Target(final, partial, resumed)
+
+
+def prepare(outdir, comm, overwrite=False, restart=None) -> Target:
+    """Check ``outdir`` and make (or, resuming, lock) its work folder, on rank 0.
+
+    Raises :class:`OutputError` on every rank alike when the folder may not be used.
+    Collective: every rank must call it.
+    """
+    target, err = None, None
+    if comm.rank == 0:
+        try:
+            target = _prepare(outdir, overwrite, restart)
+        except OutputError as e:
+            err = str(e)
+        except OSError as e:
+            err = f"-o {outdir}: cannot write there ({e.strerror}: {e.filename}); choose a " \
+                  "folder you can write"
+    err, target = comm.bcast((err, target), root=0)
+    if err:
+        raise OutputError(err)
+    return target
+
+
+def replace_final(target: Target):
+    """Move the finished work folder to DIR (rank 0): DIR is replaced only when it is an
+    ancf-ufl results folder, an empty folder, or (--overwrite, checked by prepare) the
+    folder the user named for replacing."""
+    final = target.final
+    (target.partial / LOCK).unlink(missing_ok=True)
+    (target.partial / PARTIAL_MARKER).unlink(missing_ok=True)
+    if final.is_dir():
+        shutil.rmtree(final)
+    os.replace(target.partial, final)
+
+
+def release(target: Target):
+    """Give up the work folder after an interruption or a failure (rank 0): its lock goes,
+    the folder and its checkpoint stay."""
+    try:
+        pid = int((target.partial / LOCK).read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return
+    if pid == os.getpid():
+        (target.partial / LOCK).unlink(missing_ok=True)
+
+
+def discard(target: Target):
+    """Remove the work folder of a run that ended before writing anything worth keeping
+    (bad input found after the set-up): only when it holds no checkpoint and is ours."""
+    p = target.partial
+    if target.resumed or (p / CHECKPOINT).exists() or not (p / PARTIAL_MARKER).is_file():
+        release(target)
+        return
+    shutil.rmtree(p, ignore_errors=True)
