@@ -18,6 +18,14 @@ def _collect_garbage():
 
 
 @pytest.fixture
+def fresh(tmp_path):
+    """A folder two levels below tmp_path that does not exist yet: outputs must make it."""
+    d = tmp_path / "not" / "yet"
+    assert not d.parent.exists()
+    return d
+
+
+@pytest.fixture
 def comm():
     return MPI.COMM_WORLD
 

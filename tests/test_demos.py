@@ -1,4 +1,6 @@
-"""Every demo runs as a user runs it, and its --json holds the numbers it promises."""
+"""Every demo runs as a user runs it, and its --json holds the numbers it promises.
+
+Each writes into a folder that does not exist yet (``fresh``), as from a clean clone."""
 
 import json
 import math
@@ -13,9 +15,9 @@ from .conftest import run_script
 SEC = RectangularSection(0.02, 0.02)
 
 
-def test_cantilever_demo(tmp_path):
-    out = tmp_path / "c.json"
-    fig = tmp_path / "c.png"
+def test_cantilever_demo(fresh):
+    out = fresh / "c.json"
+    fig = fresh / "c.png"
     p = run_script(["demos/cantilever.py", "--json", out, "--figure", fig, "--refine", "4"])
     assert p.returncode == 0, p.stderr
     assert "Table 2" in p.stdout and "Traceback" not in p.stderr
@@ -31,19 +33,19 @@ def test_cantilever_demo(tmp_path):
     assert fig.stat().st_size > 10_000
 
 
-def test_thickness_locking_demo(tmp_path):
-    out = tmp_path / "t.json"
-    p = run_script(["demos/thickness_locking.py", "--json", out, "--figure", tmp_path / "t.png"])
+def test_thickness_locking_demo(fresh):
+    out = fresh / "t.json"
+    p = run_script(["demos/thickness_locking.py", "--json", out, "--figure", fresh / "t.png"])
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     assert d["mid_thickness_classical"] == pytest.approx(0.018540, abs=1e-6)
     assert d["mid_thickness_nonlocking"] == pytest.approx(0.02, rel=1e-3)
 
 
-def test_pendulum_demo_short(tmp_path):
-    out = tmp_path / "p.json"
+def test_pendulum_demo_short(fresh):
+    out = fresh / "p.json"
     p = run_script(["demos/pendulum.py", "--t-end", "0.5", "--elements", "2", "--json", out,
-                    "--figure", tmp_path / "f14.png", "--shapes", tmp_path / "f15.png"])
+                    "--figure", fresh / "f14.png", "--shapes", fresh / "f15.png"])
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     assert [round(x["t"], 6) for x in d["tip"]] == [0.0, 0.25, 0.5]
@@ -55,16 +57,16 @@ def test_pendulum_demo_short(tmp_path):
         assert math.hypot(x["x"], x["y"]) == pytest.approx(1.0, abs=1e-2)
 
 
-def test_scissor_deployment_demo_short(tmp_path):
-    out = tmp_path / "s.json"
+def test_scissor_deployment_demo_short(fresh):
+    out = fresh / "s.json"
     p = run_script(["demos/scissor_deployment.py", "--t-end", "1.0", "--json", out,
-                    "--fig17", tmp_path / "f17.png", "--fig18", tmp_path / "f18.png"])
+                    "--fig17", fresh / "f17.png", "--fig18", fresh / "f18.png"])
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     assert d["dofs"] == 84 and d["dofs_reduced"] == 70  # 3 SLEs of 26 (Eq. 36) share 8
     assert [round(r["t"], 6) for r in d["a4"]] == [0.0, 0.5, 1.0]
     assert [round(r["t"], 6) for r in d["a4_rigid"]] == [0.0, 0.5, 1.0]
-    for f, r in zip(d["a4"], d["a4_rigid"]):
+    for f, r in zip(d["a4"], d["a4_rigid"], strict=False):
         assert set(f) == {"t", "x", "y", "vx", "vy", "ax", "ay"}
         assert abs(f["x"] - r["x"]) < 1e-4 and abs(f["y"] - r["y"]) < 1e-4
     assert d["hinge_gap_max"] < 1e-13
@@ -73,13 +75,13 @@ def test_scissor_deployment_demo_short(tmp_path):
     for k in ("steps", "newton_iterations", "wall_time_solve", "wall_time_total"):
         assert k in d
     assert d["steps"] == 1000
-    assert (tmp_path / "f17.png").stat().st_size > 10_000
+    assert (fresh / "f17.png").stat().st_size > 10_000
 
 
-def test_scissor_experiment_demo_short(tmp_path):
-    out = tmp_path / "e.json"
+def test_scissor_experiment_demo_short(fresh):
+    out = fresh / "e.json"
     p = run_script(["demos/scissor_experiment.py", "--duration", "4", "--theta-final", "40",
-                    "--dt", "4e-3", "--json", out, "--figure", tmp_path / "f20.png"])
+                    "--dt", "4e-3", "--json", out, "--figure", fresh / "f20.png"])
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     # rigid kinematics: P = a4 at x = 3 L cos(theta); from 80 to 40 degrees with L = 0.5
@@ -89,9 +91,9 @@ def test_scissor_experiment_demo_short(tmp_path):
     assert d["hinge_gap_max"] < 1e-13 and d["stopped"] == "t_end"
 
 
-def test_pendulum_time_settings_from_petsc_options(tmp_path):
+def test_pendulum_time_settings_from_petsc_options(fresh):
     """dt, t_end and rho_inf may come from the PETSc options instead of the flags."""
-    out = tmp_path / "p.json"
+    out = fresh / "p.json"
     p = run_script(["demos/pendulum.py", "--element", "nonlocking", "--elements", "1", "--json",
                     out, "-ancf_dyn_dt", "2e-3", "-ancf_dyn_t_end", "0.25",
                     "-ancf_dyn_rho_inf", "0.5"])
@@ -104,20 +106,20 @@ def test_pendulum_time_settings_from_petsc_options(tmp_path):
                                          (["--dt", "-1"], "dt=-1.0"),
                                          (["--rho-inf", "2"], "rho_inf=2.0: allowed [0, 1]"),
                                          (["--theta-final", "85"], "allowed (-90, 80) degrees")])
-def test_scissor_demo_bad_input_is_one_line(tmp_path, args, needle):
-    out = tmp_path / "bad.json"
+def test_scissor_demo_bad_input_is_one_line(fresh, args, needle):
+    out = fresh / "bad.json"
     p = run_script(["demos/scissor_deployment.py", "--t-end", "0.01", "--json", out, *args])
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and needle in p.stderr
     assert not out.exists()
 
 
-def test_thermal_bending_demo(tmp_path):
+def test_thermal_bending_demo(fresh):
     """A sudden gradient overshoots to about twice the static thermal deflection; a slow
     one (tau = 10 T1) follows it; a rigid bar does not move."""
-    out = tmp_path / "th.json"
+    out = fresh / "th.json"
     p = run_script(["demos/thermal_bending.py", "--taus", "0,10", "--periods", "2", "--json",
-                    out, "--figure", tmp_path / "th.png"])
+                    out, "--figure", fresh / "th.png"])
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     k = 1.2e-5 * 1000.0
