@@ -1,0 +1,354 @@
+"""Write docs/scenes.md from the scene schema of ancf_ufl/scene.py, so that it cannot drift.
+
+Run:  scripts/inenv python3 scripts/scene_docs.py           (writes docs/scenes.md)
+      scripts/inenv python3 scripts/scene_docs.py --check   (exit 1 if it differs)
+
+The schema (COMMON, KINDS, LIST_TABLES) gives every key's type, default and allowed range;
+the units and meanings are in DOCS below, keyed by "table.key". The script fails (exit 1,
+naming the key) when the schema has a key that DOCS lacks, or DOCS a key the schema lacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET = ROOT / "docs" / "scenes.md"
+
+# "table.key": (unit, meaning). "-" is a pure number or a name.
+DOCS = {
+    "model.element": ("-", "element of every bar: the paper's non-locking 3-node element or "
+                           "the Omar-Shabana element"),
+    "model.elements_per_bar": ("-", "elements per bar"),
+    "model.poisson": ("-", "Poisson treatment in the element law (`zero`: the paper's remedy, "
+                           "nu = 0 in the law; see docs/theory.md)"),
+    "model.quadrature_degree": ("-", "quadrature degree along the bar; none: the element's "
+                                     "exact degree"),
+    "model.section_points": ("-", "Gauss points through the section (n points are exact to "
+                                  "degree 2n - 1)"),
+    "model.gravity": ("m/s^2", "gravitational acceleration [gx, gy]"),
+    "material.preset": ("-", "`table1`: E = 2e8 Pa, nu = 0, rho = 7750 kg/m^3 (paper Table 1); "
+                             "`table4`: E = 152e9 Pa, nu = 0.3, rho = 8026 kg/m^3 (Table 4); "
+                             "give either a preset or all of E, nu, rho"),
+    "material.E": ("Pa", "Young's modulus"),
+    "material.nu": ("-", "Poisson's ratio"),
+    "material.rho": ("kg/m^3", "density"),
+    "section.type": ("-", "`rectangle` (b, h) or thin-walled `hollow` (b, h, t)"),
+    "section.b": ("m", "width"),
+    "section.h": ("m", "height (the transverse extent in the plane)"),
+    "section.t": ("m", "wall thickness; required for `hollow`, not allowed for `rectangle`"),
+    "solver.type": ("-", "`static`: load-stepped SNES; `dynamic`: generalized-alpha"),
+    "solver.linear": ("-", "static only: one Newton step from the reference (geometrically "
+                           "linear)"),
+    "solver.dt": ("s", "time step (dynamic); at most t_end"),
+    "solver.t_end": ("s", "end time (dynamic)"),
+    "solver.rho_inf": ("-", "spectral radius at infinity of generalized-alpha (1: no "
+                            "numerical damping)"),
+    "solver.theta_final": ("degrees", "scissor arrays: stop when the deploy angle reaches it "
+                                      "(below geometry.theta0); none: run to t_end"),
+    "solver.min_increment": ("-", "static: the smallest load-factor increment tried before "
+                                  "the solve stops as failed (`-ancf_static_min_increment` "
+                                  "overrides)"),
+    "solver.energy_tol": ("-", "dynamic: the run stops as diverged when kinetic + strain + "
+                               "potential - work departs from its start by more than this "
+                               "times the largest energy seen (`-ancf_dyn_energy_tol` "
+                               "overrides)"),
+    "output.every": ("s", "interval of the recorded rows (dynamic runs; static runs record "
+                           "every load step)"),
+    "output.points": ("-", "named points to record; none: the kind's default points"),
+    "output.vtx": ("-", "write the bars for ParaView (bars.bp)"),
+    "output.vtx_every": ("s", "interval of the bars.bp frames"),
+    "output.energies": ("-", "record kinetic, strain and external energies"),
+    "geometry.length": ("m", "length of the bar (scissor arrays: of each bar)"),
+    "geometry.n": ("-", "number of SLEs"),
+    "geometry.theta0": ("degrees", "initial deploy angle (each bar's angle with X)"),
+    "geometry.file": ("path", "gmsh .msh file, relative to the scene file (the tagging "
+                              "convention of meshes/README.md)"),
+    "loads.tip_force": ("N", "point force [Fx, Fy] at the tip"),
+    "loads.line_load": ("N/m", "distributed load [qx, qy] along the bar; none: no line load"),
+    "loads.moment": ("N m", "end moments: -M at the left end, +M at the right end"),
+    "drive.type": ("-", "`force`: constant force at a1 along Y; `prescribed`: slider a1 "
+                        "moved by a quintic rest-to-rest profile"),
+    "drive.force": ("N", "force along Y at a1 (type = \"force\")"),
+    "drive.duration": ("s", "duration of the prescribed motion (type = \"prescribed\")"),
+    "drive.theta_end": ("degrees", "deploy angle at the end of the prescribed motion (below "
+                                   "geometry.theta0)"),
+    "supports.point": ("-", "a named point of the file"),
+    "supports.type": ("-", "`pin`, `clamp`, `slider_x` (moves along x), `slider_y`"),
+    "forces.point": ("-", "a named point of the file"),
+    "forces.value": ("N", "constant force [Fx, Fy]"),
+}
+
+KIND_TEXT = {
+    "cantilever": "One bar along x, clamped at s = 0 (paper Table 2)",
+    "simply_supported": "One bar, pinned at the left end, y fixed at the right end, end moments "
+                        "(paper Table 3)",
+    "pendulum": "One bar pinned at s = 0, falling under `[model] gravity` (paper §6.2)",
+    "scissor_array": "N SLEs along +X, b1 fixed, a1 on a Y slider carrying the drive "
+                     "(paper §7)",
+    "framework": "Any bar framework drawn in gmsh; every named point on two or more bars is a "
+                 "pin joint; supports (at least one, every bar reaching one through joints) "
+                 "and forces as `[[supports]]`, `[[forces]]`",
+}
+POINTS_TEXT = {
+    "scissor_array": "`a1`..`a{n+1}`, `b1`..`b{n+1}`, `e1`..`e{n}`; default `a2`..`a{n+1}`",
+    "framework": "the file's named points; default all of them",
+}
+
+# The scene <-> Python table of the header, one (scene, Python) pair per row.
+API = [
+    ('`kind = "cantilever"`, `[geometry] length`',
+     '`BeamModel([Bar((0, 0), (L, 0), n)], ...)`, `clamp(0, 0.0)`'),
+    ('`[loads] tip_force = [Fx, Fy]`, `line_load = [qx, qy]`',
+     '`add_force(0, 1.0, F)`, `add_line_load(0, q)`'),
+    ('`kind = "simply_supported"`, `[loads] moment = M`',
+     '`pin(0, 0.0)`, `fix(0, 1.0, ("r",), components=(1,))`, '
+     '`add_moment(0, 0.0, -M)`, `add_moment(0, 1.0, M)`'),
+    ('`kind = "pendulum"`',
+     '`pin(0, 0.0)` (use `[model] gravity`)'),
+    ('`kind = "scissor_array"`, `[geometry] n, length, theta0`',
+     '`ScissorArray(n, length, theta0, ...)`'),
+    ('`[drive] type = "force", force`',
+     '`array.drive_force(force)`'),
+    ('`[drive] type = "prescribed", duration, theta_end`',
+     '`array.drive_prescribed(y_a1)` with the quintic `smooth_step` from theta0 to theta_end'),
+    ('`kind = "framework"`, `[geometry] file` (gmsh `.msh`, the convention in `meshes/README.md`)',
+     '`model_from_gmsh(path=...)`, `locate_points`, `join` for every point on 2+ bars'),
+    ('`[[supports]] point, type = pin / clamp / slider_x / slider_y`',
+     '`pin`, `clamp`, `slider(..., "x")` (moves along x), `slider(..., "y")`'),
+    ('`[[forces]] point, value`',
+     '`add_force(bar, s, value)`'),
+    ('`[model] element, elements_per_bar, poisson, quadrature_degree, section_points, gravity`',
+     '`BeamModel(..., element, poisson, quadrature_degree, section_points, gravity)`, '
+     '`Bar(elements=...)`'),
+    ('`[material] preset = "table1" / "table4"` or `E, nu, rho`',
+     '`TABLE1`, `TABLE4`, `Material(E, nu, rho)`'),
+    ('`[section] type = "rectangle" (b, h)` / `"hollow" (b, h, t)`',
+     '`RectangularSection(b, h)`, `HollowSection(b, h, t)`'),
+    ('`[solver] type = "static", linear, min_increment`',
+     '`StaticSolver(model, linear, min_increment=...).solve()`'),
+    ('`[solver] type = "dynamic", dt, t_end, rho_inf, theta_final, energy_tol`',
+     '`GeneralizedAlpha(BeamProblem(model), dt, rho_inf)`, stepped with `march` (scissor '
+     'arrays stop at `theta_final`, degrees; the run stops if the energy balance breaks '
+     'by more than `energy_tol`)'),
+    ('`[output] every, points, vtx, vtx_every, energies`',
+     "the rows the run records; `points` are the scene's named points"),
+    ('`[petsc] key = value`',
+     '`PETSc.Options()[key] = value` (lowest priority)'),
+]
+
+
+HEADER = """\
+# Scene files and the `ancf-ufl` command
+
+<!-- Generated by scripts/scene_docs.py from ancf_ufl/scene.py; edit the script, not this
+file. scripts/inenv python3 scripts/scene_docs.py --check tells whether it is current. -->
+
+```sh
+scripts/inenv python3 -m ancf_ufl run demos/scenes/fig16_scissor_array.toml -o results/fig16
+scripts/inenv python3 -m ancf_ufl plot results/fig16          # fig17.png, motion.png, ...
+scripts/inenv mpirun -n 2 python3 -m ancf_ufl run SCENE.toml  # the same results
+scripts/inenv python3 -m ancf_ufl run SCENE.toml -help        # our PETSc options
+scripts/inenv python3 -m ancf_ufl info                        # versions, MPI size, FFCx cache
+```
+
+(`ancf-ufl` is the same command once the package is installed with `pip install -e .`.)
+
+A scene is a TOML file: `kind = "..."` and the tables below. Unknown keys are refused, with
+the closest valid name; a key left out takes its default. Numbers in `( )` are open bounds,
+in `[ ]` closed ones.
+
+## Scene ↔ Python API, one to one
+
+{API_TABLE}
+
+The shipped scenes in `demos/scenes/` are the paper's cases: `table2_cantilever.toml`,
+`table3_simply_supported.toml`, `fig13_pendulum.toml`, `fig16_scissor_array.toml`,
+`fig19_experiment.toml`, and `framework_scissor3.toml` (the same array read from
+`meshes/scissor3_L1_1el.msh`).
+"""
+
+FOOTER = """\
+## `[petsc]` and PETSc options
+`[petsc]` takes any PETSc option without the leading dash (prefixes `ancf_static_` for the
+static solver, `ancf_dyn_` for the dynamic one), e.g. `ancf_dyn_snes_monitor = ""`.
+Lowest priority first: the scene's `[petsc]` table, then `PETSC_OPTIONS`, then the command
+line. `-ancf_dyn_dt`, `-ancf_dyn_t_end`, `-ancf_dyn_rho_inf` override the scene's `[solver]`
+values; every `-ancf_static_*` / `-ancf_dyn_*` SNES, KSP and PC option reaches the solvers.
+`petsc_options.txt` in the results lists the whole database as used.
+
+## Results directory
+See `ancf_ufl/results.py`. It holds `series.csv`, `series.npz`, `bars.bp` (ParaView:
+ADIOS2 reader, then Warp By Vector with `displacement`), `summary.json`, `scene.toml`,
+`petsc_options.txt` and `checkpoint.npz`. Everything is written to `DIR.partial` and
+renamed at the end, by rank 0 (VTX collectively). `--checkpoint-every N` saves (q, v, a,
+t) every N steps. `--restart DIR/checkpoint.npz` continues from it, with the same scene and
+number of ranks (dt may change, e.g. a smaller one after a failure). It reproduces the
+uninterrupted run exactly with full Newton (`-ancf_dyn_snes_lag_jacobian 1`). With the
+default modified Newton it agrees to the Newton tolerance, because the restart begins with
+a fresh Jacobian (`tests/test_cli.py::test_checkpoint_restart_reproduces_the_run`).
+
+## Exit codes and messages
+- 0: done.
+- 2: bad input. One line names the key, the allowed range and a fix; nothing is written,
+  and `--debug` shows the traceback.
+- 3: the solver failed. The message gives the time reached and what to try; the results
+  so far are written and marked `"status": "incomplete"`, with the last good state in
+  `checkpoint.npz`.
+"""
+
+
+def load_schema():
+    """ancf_ufl/scene.py as a module: read from its file (standard library only, no
+    dolfinx), or through the package if the file cannot be loaded on its own."""
+    path = ROOT / "ancf_ufl" / "scene.py"
+    try:
+        spec = importlib.util.spec_from_file_location("_ancf_ufl_scene_schema", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod  # dataclasses look the module up by name
+        spec.loader.exec_module(mod)
+        return mod
+    except ImportError:
+        sys.path.insert(0, str(ROOT))
+        from ancf_ufl import scene
+
+        return scene
+
+
+def schema_keys(sc):
+    """Every "table.key" of the schema."""
+    keys = set()
+    for table, schema in sc.COMMON.items():
+        keys |= {f"{table}.{k}" for k in schema}
+    for spec in sc.KINDS.values():
+        for table, schema in spec.items():
+            if isinstance(schema, dict):
+                keys |= {f"{table}.{k}" for k in schema}
+    for table, schema in sc.LIST_TABLES.items():
+        keys |= {f"{table}.{k}" for k in schema}
+    return keys
+
+
+def num(v):
+    """1e+15 as 1e15, 0.001 as 0.001."""
+    return re.sub(r"e([+-])0*(\d)", lambda m: "e" + m[1].replace("+", "") + m[2], f"{v:g}")
+
+
+def fmt_default(sc, value):
+    if value is sc.REQUIRED:
+        return "**required**"
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "`true`" if value else "`false`"
+    if isinstance(value, str):
+        return f'`"{value}"`'
+    if isinstance(value, list):
+        return "`[" + ", ".join(num(v) for v in value) + "]`"
+    if isinstance(value, float):
+        return f"`{num(value)}`"
+    return f"`{value}`"
+
+
+def fmt_allowed(sc, typ, check):
+    if typ in (sc.NUM, sc.INT):
+        if check is None:
+            return "any finite"
+        lo, hi = check[:2]
+        closed = typ == sc.INT or len(check) > 2  # the rule of scene._check
+        br = "[]" if closed else "()"
+        return f"{br[0]}{num(lo)}, {num(hi)}{br[1]}"
+    if typ == sc.STR:
+        return ", ".join(f'`"{c}"`' for c in check) if isinstance(check, tuple) else "a string"
+    if typ == sc.BOOL:
+        return "`true`, `false`"
+    if typ == sc.VEC2:
+        return "two finite numbers"
+    if typ == sc.LIST:
+        return "point names"
+    raise SystemExit(f"scene_docs: unknown type {typ!r} in the schema")
+
+
+def table_md(sc, table, schema, defaults=None):
+    lines = ["| key | type | unit | default | allowed | meaning |", "|---|---|---|---|---|---|"]
+    for key, (typ, default, check) in schema.items():
+        unit, text = DOCS[f"{table}.{key}"]
+        d = defaults.get(key) if defaults and key in defaults else fmt_default(sc, default)
+        lines.append(f"| `{key}` | {typ} | {unit} | {d} | {fmt_allowed(sc, typ, check)} | "
+                     f"{text} |")
+    return lines
+
+
+def render(sc):
+    kinds = sc.KINDS
+    by_solver = {}
+    for k, spec in kinds.items():
+        by_solver.setdefault(spec["solver"], []).append(f"`{k}`")
+    # parse_scene: a scene without solver.type takes its kind's solver
+    solver_default = "the kind's: " + "; ".join(
+        f'`"{s}"` for {", ".join(ks)}' for s, ks in by_solver.items())
+    api = "\n".join(["| scene | Python |", "|---|---|"] + [f"| {a} | {b} |" for a, b in API])
+    out = [HEADER.replace("{API_TABLE}", api), "## Tables common to every kind", ""]
+    for table, schema in sc.COMMON.items():
+        out += [f"### `[{table}]`", ""]
+        out += table_md(sc, table, schema, {"type": solver_default} if table == "solver" else None)
+        out.append("")
+    out += ["## Scene kinds", "",
+            "`kind` is required, one of " + ", ".join(f'`"{k}"`' for k in kinds) + ".", ""]
+    for kind, spec in kinds.items():
+        out += [f"### `kind = \"{kind}\"`", "", KIND_TEXT.get(kind, "").rstrip() + ".", ""]
+        pts = spec["points"]
+        pts_text = ", ".join(f"`{p}`" for p in pts) if pts else POINTS_TEXT.get(kind, "")
+        out += [f"Default solver: `{spec['solver']}`. Named points: {pts_text}.", ""]
+        tables = [t for t, s in spec.items() if isinstance(s, dict)]
+        for table in tables:
+            schema = spec[table]
+            if not schema:
+                out += [f"`[{table}]`: no keys.", ""]
+                continue
+            out += [f"`[{table}]`", ""] + table_md(sc, table, schema) + [""]
+        if kind == "framework":
+            for table, schema in sc.LIST_TABLES.items():
+                out += [f"`[[{table}]]` (one entry per {table[:-1]}, any number)", ""]
+                out += table_md(sc, table, schema) + [""]
+    out.append(FOOTER)
+    return "\n".join(out).rstrip() + "\n"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--check", action="store_true",
+                   help="exit 1 if docs/scenes.md differs from what would be written")
+    args = p.parse_args(argv)
+    sc = load_schema()
+    keys = schema_keys(sc)
+    missing = sorted(keys - set(DOCS))
+    stale = sorted(set(DOCS) - keys)
+    for k in missing:
+        print(f"scene_docs: schema key {k} has no unit/meaning in DOCS "
+              "(scripts/scene_docs.py); add it", file=sys.stderr)
+    for k in stale:
+        print(f"scene_docs: DOCS has {k}, which the schema (ancf_ufl/scene.py) does not; "
+              "remove it", file=sys.stderr)
+    if missing or stale:
+        return 1
+    text = render(sc)
+    if args.check:
+        current = TARGET.read_text() if TARGET.is_file() else ""
+        if current != text:
+            print("scene_docs: docs/scenes.md is not current; run "
+                  "scripts/inenv python3 scripts/scene_docs.py", file=sys.stderr)
+            return 1
+        print("docs/scenes.md is current")
+        return 0
+    TARGET.write_text(text)
+    print(f"wrote {TARGET.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
