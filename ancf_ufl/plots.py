@@ -111,12 +111,12 @@ def plot_results(results_dir, out_dir=None):
         T, U, V = (data[:, col[c]] for c in ("kinetic", "strain", "gravity"))
         V = V - V[0]  # the potential's change
         W = data[:, col["work"]] if "work" in col else np.zeros_like(T)
-        curves = [(T, "kinetic"), (U, "strain"), (V, "gravity (change)")]
+        curves = [(T, "kinetic", "-"), (U, "strain", "-"), (V, "gravity (change)", "-")]
         if np.any(W):
-            curves.append((W, "work of the loads"))
-        curves.append((T + U + V - W, "kinetic + strain + gravity - work"))
-        for y, lab in curves:
-            ax.plot(data[:, 0], y, label=lab)
+            curves.append((W, "work of the loads", "--"))
+        curves.append((T + U + V - W, "kinetic + strain + gravity - work", ":"))
+        for y, lab, style in curves:
+            ax.plot(data[:, 0], y, style, lw=2, label=lab)
         ax.set(xlabel="t (s)", ylabel="energy (J)", title="energies")
         ax.legend()
         save(fig, out / "energy.png")

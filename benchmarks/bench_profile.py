@@ -206,7 +206,7 @@ def solve_c_vs_numpy(n, solves):
         print("SOLVE " + json.dumps(out))
 
 
-def this_sessions_paths(n=100, calls=1000, reps=3):
+def solve_and_residual_paths(n=100, calls=1000, reps=3):
     """One rank, alternately on the same state (each after a residual, as in Newton's
     iterations): an LU solve of the generalized-alpha Jacobian with PETSc's I-node
     triangular solve and with the plain one (the default, solvers/static.py
@@ -303,9 +303,9 @@ def main(argv=None):
           "each (fastest of 3 runs of 1000 each)", ["solve", "us"], [[k, v] for k, v in ab.items()],
           ["42s", "12.1f"])
     out["mpi_solve_c_vs_numpy"] = ab
-    paths = this_sessions_paths()
+    paths = solve_and_residual_paths()
     table("100-SLE array, 1 rank: an LU solve and a residual evaluation, the default and "
-          "the path it replaced (us, alternating, fastest of 3 rounds of 1000)",
+          "the alternative path (us, alternating, fastest of 3 rounds of 1000)",
           ["call", "us"], [[k, v] for k, v in paths.items()], ["42s", "12.1f"])
     out["serial_paths"] = paths
     out["mpi_phases"] = ph

@@ -11,6 +11,41 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
+# Measured numbers that the benchmarks do not write to benchmarks/results/, quoted here
+# with the command that printed them.
+
+# `scripts/inenv python3 demos/scissor_deployment.py -ancf_dyn_snes_lag_jacobian 1` and
+# `scripts/inenv python3 demos/scissor_deployment.py` (`make demo`, the default).
+DEMO_FULL_NEWTON = (
+    "On the 3-SLE deployment `scripts/inenv python3 demos/scissor_deployment.py "
+    "-ancf_dyn_snes_lag_jacobian 1` (full Newton) prints the same positions as the default "
+    "with 11858 Newton iterations, a time loop of 1.60 s and a total of 2.96 s (default: "
+    "26012 iterations, 1.28 s, 2.56 s).")
+
+# Constraint ghosts per rank of the 100-SLE array on 2 ranks (`mpirun -n 2`), with
+# ancf_ufl/partition.py's cut along the array and with dolfinx's default SCOTCH partition.
+PARTITION_GHOSTS = {"cut": 8, "scotch": 304}
+
+# Six runs of `make bench` on this machine: the 2-rank speed-ups, the no-communication
+# ceilings, and the spread of serial runs of one scene (`ancf-ufl run`).
+SPEEDUP_RUNS = [
+    "- Six `make bench` runs gave 2-rank speed-ups from 0.93 to 1.56 at 100 SLEs and from",
+    "  1.35 to 1.83 at 300 SLEs; serial runs of one scene vary from 1.5 to 2.8 ms per step",
+    "  within minutes.",
+    "- The machine's own ceiling (two independent half-size runs at once, no communication)",
+    "  ranged from 1.54 to 2.00 in the same runs; in the run where it was 1.54 the 2-rank",
+    "  code reached 1.55.",
+]
+
+# `time scripts/env`, `make test`, `make test-mpi` and `.ci/run` on this machine.
+SETUP_AND_TEST_TIMES = [
+    "## Set-up and test times", "",
+    "Measured on this machine: building the root took 2 min 48 s (`time scripts/env`);",
+    "`make test` ran 214 tests in 1 min 53 s to 2 min 27 s and `make test-mpi` 36 tests in 7 to",
+    "14 s; `.ci/run` from a clean clone took 2 min 10 s, and 2 min 25 s with the C solve",
+    "compiled afresh. With the root present, `make test` needs no set-up beyond a check of the",
+    "package list.", ""]
+
 
 def plot_front(sweep, path, title, ylabel):
     """Error against total wall time of a sweep (JSON of bench_deployment), front marked."""
@@ -32,6 +67,47 @@ def plot_front(sweep, path, title, ylabel):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     print(f"figure: {path}")
+
+
+def sync_grain(sc, prof_all):
+    """The grain (us) of the 2-rank loop and what synchronising alone costs at that grain
+    (interpolated in the table of bench_scaling.py --sync), or None without the data."""
+    sp, ex = sc.get("sync_penalty"), prof_all.get("mpi_exchanges")
+    ph2 = prof_all.get("mpi_phases", {}).get("2")
+    if not (sp and ex and ph2 and ex.get("all")):
+        return None
+    grain = 1e3 * ph2["time loop"] / ex["all"]
+    gs = np.log([r["grain_us"] for r in sp])
+    return grain, float(np.interp(np.log(grain), gs, [r["ratio_median"] for r in sp]))
+
+
+def speedup_target_section(sc, prof_all):
+    """Why the 2-rank speed-up target is missed on this machine."""
+    m = sc["mpi"]
+    L = ["### The 2-rank speed-up target", "",
+         "The speed-up of 1.6 on 2 ranks at 100 SLEs is not met on this machine, and this machine",
+         "cannot decide it:", "", *SPEEDUP_RUNS,
+         "- The two virtual CPUs are not alike (`scripts/inenv python3 benchmarks/bench_cores.py`,",
+         "  above), and every exchange waits for the slower one."]
+    gp = sync_grain(sc, prof_all)
+    ph = prof_all.get("mpi_phases", {})
+    if gp:
+        pen = gp[1]
+        L += [f"- Synchronising alone costs a factor {pen:.2f} at the grain of the 2-rank loop, "
+              "which puts the",
+              f"  ceiling at {m['speedup_ceiling']:.2f} / {pen:.2f} = "
+              f"{m['speedup_ceiling'] / pen:.2f} for any code that exchanges as often "
+              f"(measured: {m['speedup']:.2f})."]
+        if "1" in ph and "2" in ph:
+            ex = prof_all["mpi_exchanges"]
+            L += [f"  Where the code could still gain: the {ex['all']:.0f} exchanges per step "
+                  "and the Woodbury set-up",
+                  f"  ({ph['2'].get('substructuring LU set-up (2 ranks)', 0):.2f} ms per step "
+                  f"on 2 ranks, against {ph['1'].get('LU set-up (1 rank)', 0):.2f} for the "
+                  "serial LU's)."]
+    L += ["- On a machine with two steady cores, `make bench` prints the row \"speed-up >= 1.6 "
+          "on 2", "  ranks\" of the table above.", ""]
+    return L
 
 
 def main():
@@ -94,8 +170,8 @@ def main():
           "at every size, flattens the small sizes).", "",
           "## MPI: 1 and 2 ranks", "",
           "`mpirun -n 1` and `-n 2` of `ancf-ufl run` (2 elements per bar, the defaults: on 2",
-          "ranks the substructuring LU of `ancf_ufl/solvers/substructure.py`; MUMPS, the former",
-          f"default, for comparison). Each run {sc['mpi']['reps']} times, alternating: the time of "
+          "ranks the substructuring LU of `ancf_ufl/solvers/substructure.py`; MUMPS for",
+          f"comparison). Each run {sc['mpi']['reps']} times, alternating: the time of "
           "a run varies by up to 2x on this shared machine, so the fastest run counts.", "",
           "| n SLEs | ranks | ms/step (fastest) | ms/step (median) | process (s) |",
           "|---|---|---|---|---|"]
@@ -145,11 +221,9 @@ def main():
               "(`bench_profile.py`, counted over the whole loop):", "",
               "| exchange | per step |", "|---|---|"]
         L += [f"| {k} | {v:.2f} |" for k, v in ex.items()]
-        ph2 = prof_all.get("mpi_phases", {}).get("2")
-        if sp and ph2 and ex.get("all"):
-            grain = 1e3 * ph2["time loop"] / ex["all"]
-            gs = np.log([r["grain_us"] for r in sp])
-            pen = float(np.interp(np.log(grain), gs, [r["ratio_median"] for r in sp]))
+        gp = sync_grain(sc, prof_all)
+        if gp:
+            grain, pen = gp
             m = sc["mpi"]
             L += ["", f"So a step of the 2-rank run is cut into grains of about {grain:.0f} us "
                   f"by {ex['all']:.1f} exchanges; at that grain synchronising alone costs a "
@@ -163,7 +237,7 @@ def main():
           "step with a warm FFCx cache, "
           f"{sc.get('time_to_first_step_cold', float('nan')):.2f} s with an empty one (the "
           "difference is the JIT compilation of the forms). The whole one-step process took "
-          f"{sc['process_wall_one_step']:.2f} s. What was cut: UCX's memory hooks, which cost "
+          f"{sc['process_wall_one_step']:.2f} s. What is avoided: UCX's memory hooks, which cost "
           "0.4 s whenever libmpi loads (`UCX_MEM_EVENTS=no`, set by ancf_ufl and scripts/inenv); "
           "the TCP transport's start (1 s; scripts/inenv sets `OMPI_MCA_btl=self,sm`, "
           "`OMPI_MCA_pml=ob1`); and the compilation of dolfinx's Python sources at every start "
@@ -203,7 +277,7 @@ def main():
                   f"{gain['linear solves (PCApply)']:.2f}x, LU set-up "
                   f"{setup['1'] / setup['2']:.2f}x (on 2 ranks with the Woodbury part), the "
                   f"whole loop {gain['time loop']:.2f}x.", ""]
-    # the targets of issue 7, checked against the numbers above
+    # the performance targets, checked against the numbers above
     def run_of(**kw):
         for d in dep["runs"]:
             if all(d.get(k) == v for k, v in kw.items()):
@@ -240,47 +314,54 @@ def main():
                  sc["growth_exponent"] <= 1.2 and e30 <= 1.2))
     rows.append(("warm start < 1 s before the first step", f"{sc['time_to_first_step_warm']:.2f} s",
                  sc["time_to_first_step_warm"] < 1.0))
-    L += ["## What each change gained (the numbers above)", ""]
+    L += ["## What the defaults gain (the numbers above)", ""]
     if big:
         L.append("- Modified Newton (the Jacobian and its LU kept for up to 20 iterations, "
-                 "rebuilt on failure): 100 SLEs from "
-                 f"{big['ms_per_step']:.2f} to {big['ms_per_step_lag']:.2f} ms per step.")
-    L.append("- Cutting the array across its length (`ancf_ufl/partition.py`; SCOTCH had "
-             "scattered the bars: 304 constraint ghosts per rank at 100 SLEs, now 8) and the "
-             "substructuring LU instead of MUMPS (both on the new partition) on 2 ranks: " +
-             "; ".join(f"{m['n']} SLEs {m['runs']['2']['ms_per_step_min']:.2f} instead of "
+                 "rebuilt on failure) against full Newton: 100 SLEs "
+                 f"{big['ms_per_step_lag']:.2f} against {big['ms_per_step']:.2f} ms per step. "
+                 + DEMO_FULL_NEWTON)
+    L.append("- The cut along the array (`ancf_ufl/partition.py`: "
+             f"{PARTITION_GHOSTS['cut']} constraint ghosts per rank at 100 SLEs, where "
+             "dolfinx's default SCOTCH partition scatters the bars and leaves "
+             f"{PARTITION_GHOSTS['scotch']}) with the substructuring LU, against MUMPS on the "
+             "same partition, on 2 ranks: " +
+             "; ".join(f"{m['n']} SLEs {m['runs']['2']['ms_per_step_min']:.2f} against "
                        f"{m['runs']['2 (MUMPS)']['ms_per_step_min']:.2f} ms per step (speed-up "
-                       f"{m['speedup_mumps']:.2f} -> {m['speedup']:.2f})"
+                       f"{m['speedup']:.2f} against {m['speedup_mumps']:.2f})"
                        for m in sc["mpi_sizes"]) + ".")
     ab = prof_all.get("mpi_solve_c_vs_numpy")
     if ab and "C shell" in ab:
         L.append("- The substructuring LU's solve and the dense part of its set-up as one C "
-                 "call each (`ancf_ufl/solvers/native.py`) instead of about ten NumPy calls, "
-                 "which cost 10 to 100 us each between the heavy C work (cold caches), and "
+                 "call each (`ancf_ufl/solvers/native.py`), where the NumPy version makes about "
+                 "ten NumPy calls costing 10 to 100 us each between the heavy C work (cold "
+                 "caches), and "
                  "the PC a PCSHELL whose apply is that C (no Python per solve): one KSP solve "
                  f"of the 100-SLE array on 2 ranks {ab['C shell']:.0f} us, against "
-                 f"{ab['C in PCPYTHON']:.0f} for the same C inside the PCPYTHON and "
+                 f"{ab['C in PCPYTHON']:.0f} for the same C inside a PCPYTHON and "
                  f"{ab['NumPy in PCPYTHON']:.0f} for the NumPy version (`bench_profile.py`, "
                  "alternating, each after a residual).")
     paths = prof_all.get("serial_paths")
     if paths and "LU solve, I-node" in paths:
-        L.append("- LU factors with PETSc's plain triangular solve instead of its I-node one "
+        L.append("- LU factors with PETSc's plain triangular solve rather than its I-node one "
                  "(`plain_lu_solve` in `ancf_ufl/solvers/static.py`; the I-nodes of these "
                  "factors have 3-4 rows): one LU solve of the 100-SLE Jacobian on 1 rank "
                  f"{paths['LU solve, plain (default)']:.0f} us against "
                  f"{paths['LU solve, I-node']:.0f} with I-nodes; the factors of the "
-                 "substructuring LU on 2 ranks and the static solver's LU have it too.")
+                 "substructuring LU on 2 ranks and the static solver's LU use it too.")
         L.append("- The residual callback in one call (`BeamModel.assemble_stage_residual`: "
                  "the stage written into the vector behind the forms' function): "
                  f"{paths['residual, one call (default)']:.0f} us per evaluation against "
                  f"{paths['residual, via assemble_residual']:.0f} through a stage vector and "
-                 "`assemble_residual` (100 SLEs, 1 rank); both now zero b once and call "
+                 "`assemble_residual` (100 SLEs, 1 rank); both zero b once and call "
                  "dolfinx_mpc's C++ assembly directly.")
         L.append("  (`bench_profile.py`, alternating on the same state, each after a residual.)")
     L += ["- Start-up: see above (UCX hooks, TCP transport, .pyc files).", ""]
-    L += ["## Targets (issue 7)", "", "| target | measured | met |", "|---|---|---|"]
+    L += ["## Targets", "", "| target | measured | met |", "|---|---|---|"]
     L += [f"| {a} | {b} | {'yes' if c else '**no**'} |" for a, b, c in rows]
     L.append("")
+    if sc["mpi"]["speedup"] < 1.6:
+        L += speedup_target_section(sc, prof_all)
+    L += SETUP_AND_TEST_TIMES
     out = ROOT / "docs" / "performance.md"
     out.write_text("\n".join(L))
     print(f"wrote {out}")

@@ -12,6 +12,37 @@ from ancf_ufl import envelope as ev
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# What the tables below show, in words; the numbers are those of the tables (this script's
+# run). Revise this text when the tables change.
+IN_SHORT = [
+    "## In short",
+    "",
+    "`tests/test_stability.py` checks the rows, a test per row. The limits found in the tables "
+    "below:",
+    "",
+    "- **Slender bars.** The non-locking element matches Timoshenko (linear) at every h/L from",
+    "  1e-1 to 1e-4, with condition numbers from 1.7e8 to 2.5e10. It follows the elastica down",
+    "  to h/L = 1e-3, where it needs 926 Newton iterations. At h/L = 1e-4 the large-deflection",
+    "  load stepping fails, with a clear message.",
+    "- **Slender pendulum** (Table 1 material). It is fine at h/L = 1e-1 and 1e-2. At 1e-3 it",
+    "  is marginal: energy gain 1.4e-4 of the swing. At 1e-4 the first step fails (NaN in the",
+    "  residual) with the time reached.",
+    "- **Classical element.** It is 4.4 % off the elastica at h/L = 1e-2 and 29 % off at 1e-3",
+    "  (locking).",
+    "- **Time step on the nonlinear pendulum.** rho_inf = 0 is dissipative at every step tried",
+    "  (up to dt = 0.05). With rho_inf >= 0.5, steps of 1e-2 and more gain energy (6e-4 of the",
+    "  swing). dt = 0.05 blows up for rho_inf = 0.9 (energy x 4e3) and diverges for rho_inf = 1.",
+    "- **rho_inf = 1 with stiff modes.** A free spinning bar diverges at 0.31 s with rho_inf = 1;",
+    "  the spin case uses 0.9. Over three turns the bar keeps its length to 5e-6.",
+    "- **Other ranges.** E from 1e5 to 1e12 gives the same nondimensional answer. The continuum",
+    "  Poisson law warns from nu > 0.3, and at nu = 0.49 its answer is 17 times too stiff.",
+    "- **Mechanism.** theta0 = 89.9, 1 and 80 degrees all stop cleanly at their final angles.",
+    "- **Modified Newton at large steps.** The default modified Newton needs 18 iterations per",
+    "  step on the pendulum at dt = 1e-2, against about 3 for full Newton. For large steps use",
+    "  `-ancf_dyn_snes_lag_jacobian 1`.",
+    "",
+]
+
 
 def fmt(v):
     if isinstance(v, bool):
@@ -63,7 +94,7 @@ def main():
     total = sum(len(v[1]) for v in groups.values())
     passed = sum(r["passed"] for v in groups.values() for r in v[1])
     lines += [f"Cases tried: {total}; passed: {passed}; "
-              f"outside the envelope: {total - passed}.", ""]
+              f"outside the envelope: {total - passed}.", "", *IN_SHORT]
     for name, (keys, rows) in groups.items():
         lines += [f"## {name}", "", "| " + " | ".join(keys) + " | within |",
                   "|" + "---|" * (len(keys) + 1)]
