@@ -4,7 +4,7 @@ turn, in alternating rounds; ms per repetition, the fastest and the median of ea
 
 A 2-rank run waits at every exchange for the slower core, so a core that is slower, or
 more often taken by the host, caps the speed-up below what the work allows
-(docs/performance.md, issue 7's speed-up target).
+(docs/performance.md, the 2-rank speed-up target).
 
 Run:  scripts/inenv python3 benchmarks/bench_cores.py [--rounds 3]
 """

@@ -247,8 +247,8 @@ def test_adaptive_deployment():
 def test_coordinate_partitioner_cuts_the_array_across_its_length():
     """The partitioner deals the cells out in equal blocks along x: with 2 parts, the
     bars of SLEs 1-5 of a 10-SLE array go to part 0 and those of SLEs 6-10 to part 1
-    (dolfinx's graph partitioner scattered the bars: 304 constraint ghosts per rank on
-    100 SLEs, against 8 now)."""
+    (at 100 SLEs that leaves 8 constraint ghosts per rank, against 304 with dolfinx's
+    graph partitioner, which scatters the bars)."""
     from ancf_ufl.bars import bar_mesh_arrays
     from ancf_ufl.partition import coordinate_partitioner
 
