@@ -33,6 +33,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 
 OUR_OPTIONS = """PETSc options read by ancf_ufl (defaults in brackets):
   static solver, prefix ancf_static_:
@@ -371,6 +372,9 @@ def cmd_run(args, petsc_args):
     from .results import Results
     from .simulation import Simulation
 
+    # overflow and invalid-value warnings of NumPy: a non-finite result is caught by the
+    # run's checks and reported as diverged, in one line
+    warnings.simplefilter("ignore", RuntimeWarning)
     comm = MPI.COMM_WORLD
     phase = Collective(comm, debug=args.debug)
     stop = Stop(comm)
@@ -461,8 +465,9 @@ def _report(args, scene, summary, target, comm):
               file=sys.stderr)
         return 128 + _signum(summary)
     if scene["solver"]["type"] == "static":
-        print(f"ancf-ufl: the static solve {status}: {_short(summary['stopped'])}; results in "
-              f"{target.final}", file=sys.stderr)
+        why = _short(summary["stopped"].removeprefix("diverged: "), 180)
+        print(f"ancf-ufl: the static solve is {status}: {why}; results in {target.final}",
+              file=sys.stderr)
         return 3
     at = summary.get("checkpoint_t")
     why = _short(summary["stopped"].removeprefix("diverged: "), 100)

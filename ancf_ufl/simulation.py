@@ -262,18 +262,25 @@ class Simulation:
                 "wall_time_solve": time.perf_counter() - t,
                 "final": dict(zip(self.columns(), final, strict=True))}
 
-    def _balance(self, sol):
+    def _balance(self, tol):
         """The energy balance of the run, or None where it is not checked: prescribed
         drives (their work is not computed), thermal strain (its energy is not
         mechanical) and moments (their work is not computed)."""
         m = self.model
         if m._prescribed or getattr(m, "thermal_strain", None) is not None or m._moments:
             return None
-        return EnergyBalance(m, sol["energy_tol"])
+        return EnergyBalance(m, tol)
 
     def _run_dynamic(self, results, sol, progress, checkpoint_every, restart, stop,
                      after_setup):
-        from .solvers.dynamic import BeamProblem, ConvergenceError, GeneralizedAlpha, march
+        from .solvers.dynamic import (
+            INTERRUPTED,
+            BeamProblem,
+            ConvergenceError,
+            GeneralizedAlpha,
+            march,
+            real_option,
+        )
 
         m = self.model
         problem = BeamProblem(m)
@@ -282,9 +289,10 @@ class Simulation:
         m.get_state(q0)
         ga.set_initial_state(q0)
         q0.destroy()
+        energy_tol = real_option("energy_tol", sol["energy_tol"])
+        balance = self._balance(energy_tol)
         if after_setup is not None:
             after_setup()
-        balance = self._balance(sol)
         if balance is not None:
             balance.start(ga.q)
         if restart is not None:
@@ -299,7 +307,8 @@ class Simulation:
         times = np.arange(0.0, t_end + 0.5 * sol["dt"], out["every"]) if out["every"] > 0 else []
         if restart is not None:  # the checkpoint's time is in its rows already
             times = [t for t in times if t > ga.t + 1e-9 * sol["dt"]]
-        vtx_next = [ga.t if restart is None else ga.t + out["vtx_every"]]
+        # the VTX frames continue on the grid of the frames so far (a restart)
+        vtx_next = [results.shapes[-1][0] + out["vtx_every"] if results.shapes else ga.t]
 
         def check(t, q, v):
             """Energies, work and the checks of the state at t: the row's extra values, or
@@ -339,7 +348,7 @@ class Simulation:
                     results.mark_good(ga)
                 results.checkpoint()
             if stop is not None and stop.requested(ga.steps):
-                return "interrupted"
+                return INTERRUPTED
             # no NaN check here (a reduction per step): a NaN or Inf in the state makes the
             # next residual non-finite, which SNES reports as a divergence (ConvergenceError)
             if th_f is not None and self.array is not None and \
@@ -397,10 +406,8 @@ class EnergyBalance:
     """
 
     def __init__(self, model, tol):
-        from .solvers.dynamic import real_option
-
         self.model = model
-        self.tol = real_option("energy_tol", tol)
+        self.tol = tol
         self.nodes = [(b, fr) for b, fr, _ in model._forces]
         self.f = np.array([f for _, _, f in model._forces]).reshape(-1, 2)
         self.r0 = None

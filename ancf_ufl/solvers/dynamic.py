@@ -45,6 +45,7 @@ from petsc4py import PETSc
 from .static import ConvergenceError, create_snes, factorise_with_plain_solve, set_default_options
 
 PREFIX = "ancf_dyn_"
+INTERRUPTED = "interrupted"  # the reason that ends march() without a last row
 LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
 DEFAULTS = {
     "snes_type": "newtonls",
@@ -388,7 +389,9 @@ def march(ga, t_end, output_times, record, after_step=None):
     ``record(t, q, v, a)`` runs at every output time at or after the start
     (fixed steps: the first step at or past it; adaptive steps land on it),
     ``after_step(ga)`` after every accepted step: a non-empty string it
-    returns stops the run (the state is recorded once more). A failed step
+    returns stops the run (the state is recorded once more, except for
+    :data:`INTERRUPTED`: an interrupted run continues later on the same output
+    times). A failed step
     stops with "diverged: ..." (the exception in ``ga.last_error``) and the
     last good state in ``ga``. Returns "t_end", the after_step reason or the
     divergence.
@@ -436,7 +439,7 @@ def march(ga, t_end, output_times, record, after_step=None):
             due()
             reason = after_step(ga) if after_step is not None else None
             if reason:
-                if last[0] is None or last[0] < ga.t:
+                if reason != INTERRUPTED and (last[0] is None or last[0] < ga.t):
                     record(ga.t, ga.q, ga.v, ga.a)
                 return reason
     except ConvergenceError as e:

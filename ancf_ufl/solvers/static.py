@@ -195,10 +195,9 @@ class StaticSolver:
                     m.load_factor.value = lam
                     self._lam = lam
                     raise ConvergenceError(
-                        f"static solve stopped at load factor {lam:.6g}: Newton failed with "
-                        f"increment {inc * 2:.3g} (reason {self.snes.getConvergedReason()}); try "
-                        f"-{PREFIX}snes_linesearch_type bt, more elements, or a smaller "
-                        f"solver.min_increment (now {self.min_increment:g}; also "
-                        f"-{PREFIX}min_increment)", lam)
+                        f"stopped at load factor {lam:.4g} (Newton failed at increment "
+                        f"{inc * 2:.3g}, reason {self.snes.getConvergedReason()}); try a "
+                        f"smaller solver.min_increment (now {self.min_increment:g}), more "
+                        f"elements or -{PREFIX}snes_linesearch_type bt", lam)
         self._lam = lam
         return m.q

@@ -1,0 +1,195 @@
+"""Run the fault cases of tests/fault_cases.py (the ones tests/test_faults.py runs) and
+write docs/reliability.md: the promises of ``ancf-ufl`` about files, interruptions, MPI
+and the checks of the results, then a table per category (what was tried, clean or not,
+the exit codes and the one line printed) with the counts.
+
+    scripts/inenv python3 scripts/reliability_table.py [--out docs/reliability.md] [-k WORD]
+
+Every number in the document is measured by this run. Exit code: 0 if every case was
+clean, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.fault_cases import CASES, Outcome, run_case  # noqa: E402
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def _line(o: Outcome, tmp: Path) -> str:
+    line = o.line.replace(f"{tmp}/", "").replace(str(tmp), ".")
+    if not line:
+        return "(nothing printed)"
+    return f"`{_cell(line)}`"
+
+
+def _value(outcomes, name, key, fmt="{}", default="(not measured)"):
+    for o in outcomes:
+        if o.case.name == name and o.values.get(key) is not None:
+            return fmt.format(o.values[key])
+    return default
+
+
+def _max_seconds(outcomes, names):
+    vals = [o.values["seconds"] for o in outcomes if o.case.name in names and
+            "seconds" in o.values]
+    return f"{max(vals):.1f} s" if vals else "(not measured)"
+
+
+def promises(outcomes) -> str:
+    v = lambda *a, **k: _value(outcomes, *a, **k)  # noqa: E731
+    faults = [o.case.name for o in outcomes if o.case.name.startswith("fault-")]
+    return f"""# Reliability of the `ancf-ufl` command
+
+What `ancf-ufl run` promises when the input is wrong, the run is stopped or the solver
+fails, and the cases that check it. The cases are `tests/fault_cases.py`; `pytest
+tests/test_faults.py` runs them as tests, `scripts/reliability_table.py` runs them and
+writes this page (every number below is from its last run, on 2 cores).
+
+## The promises
+
+**Exit codes.** 0 done; 2 bad input: one line on stderr, `ancf-ufl: error: ...`, naming
+the input and a fix, no traceback (`--debug` shows it), and nothing written (no results
+folder, no `DIR.partial`); 3 the solver failed or the results broke a check: one line
+(`ancf-ufl: diverged ...`, `ancf-ufl: incomplete ...`, `ancf-ufl: the static solve ...`),
+the results up to there in `DIR` with `summary.json` status `diverged` or `incomplete`;
+130 / 143 interrupted by SIGINT / SIGTERM.
+
+**Never deleted.** A run writes into `DIR.partial` and renames it to `DIR` at the end. It
+replaces `DIR` only when `DIR` is an ancf-ufl results folder (its `summary.json` says
+`"format": "ancf-ufl-results/1"`) or an empty folder; a folder with anything else in it
+is refused (exit 2, untouched) unless `--overwrite` is given. Even with `--overwrite`, `/`,
+your home folder, the current folder and its parents, `.`, `..` and the ancf_ufl
+checkout are refused; an existing file given as `-o` is refused (also under `mpirun`).
+A `DIR.partial` holding a checkpoint (an interrupted run) is not thrown away: the same run
+again is refused with the command that continues it.
+
+**What a kill leaves.** SIGINT or SIGTERM to a serial run ends it after the current step:
+exit 130 / 143, the line `ancf-ufl: interrupted at t = ... continue with: ancf-ufl run
+SCENE -o DIR --restart DIR.partial/checkpoint.npz`, and `DIR.partial` with
+`checkpoint.npz` (the last good state) and `summary.json` (status `interrupted`). A
+second signal stops at once. Measured: SIGINT at t = {v("sigint-restart",
+"interrupted_at", "{:.3f}")} s; the restarted run's final tip position differs from an
+uninterrupted run's by {v("sigint-restart", "tip_deviation", "{:.2g}")} m (SIGTERM:
+{v("sigterm-restart", "tip_deviation", "{:.2g}")} m).
+
+**How to restart.** `ancf-ufl run SCENE -o DIR --restart DIR.partial/checkpoint.npz`
+(the same `-o`) continues in the work folder and ends with `DIR` as if uninterrupted. A
+diverged run's `DIR/checkpoint.npz` is its last good state: `--restart
+DIR/checkpoint.npz -o DIR -ancf_dyn_dt <smaller>` continues from there (measured: the
+`-ancf_dyn_dt 0.05` pendulum's checkpoint at t = {v("big-step", "checkpoint_t")} s,
+continued with `-ancf_dyn_dt 1e-3`). A truncated, foreign or missing checkpoint, or
+`--restart` on a static scene, is refused (exit 2, one line).
+
+**Under MPI.** The same command runs under `mpirun -n N`. One rank's failure ends all
+ranks within seconds: the ranks compare outcomes after each phase; a rank stuck in a
+collective is aborted (MPI_Abort) after `ANCF_UFL_ABORT_AFTER` seconds (default 5).
+Measured: an internal error injected on one rank (`ANCF_UFL_FAULT`, phases set-up, run,
+write) ended the job after at most {_max_seconds(outcomes, faults)}; bad input is
+reported once (`ancf-ufl: error` exactly once on stderr) with exit 2 ({v("file-mpi",
+"mpi_file_seconds", "{:.1f} s")} for `-o FILE`). mpirun adds its own banner about the
+non-zero exit, which ancf-ufl cannot suppress. SIGTERM or SIGINT sent to `mpirun`: OpenMPI
+kills the ranks at once (no interruption message; `DIR.partial/summary.json`:
+{v("sigterm-mpirun", "partial_status", default="none")}); measured: mpirun exited
+{v("sigterm-mpirun", "exit", "with code {}")} after
+{v("sigterm-mpirun", "seconds", "{:.1f} s")}, the ranks were gone {v("sigterm-mpirun",
+"ranks_gone_seconds", "{:.1f} s")} after the signal (until then `DIR` counts as being
+written by them), and what remains is `DIR.partial` with the last periodic checkpoint
+(`--checkpoint-every N`, default every 1000 steps), which `--restart` continues (under
+`mpirun` with the same number of ranks).
+
+**Checks of the results.** A dynamic run checks the energy balance (kinetic + strain +
+potential - work of the loads) against `solver.energy_tol` (or `-ancf_dyn_energy_tol`,
+default 0.05 of the run's largest energy) and that every output is finite; a static run
+checks that the result is finite and reports a load it could not reach as `incomplete`
+(naming `solver.min_increment`). A run that breaks a check ends with status `diverged`,
+exit 3, and its `checkpoint.npz` is the last state that passed the checks.
+
+**Two runs, one folder.** `DIR.partial/lock` holds the pid and host of the run writing
+it: a second run into the same `-o` is refused while that process lives ("being written
+by another run (pid N)"); the lock of a dead process is taken over.
+"""
+
+
+def reflow(text: str, width=90) -> str:
+    """Each prose paragraph filled again (the measured values change line lengths)."""
+    paras = text.split("\n\n")
+    return "\n\n".join(p if p.startswith("#") else
+                       textwrap.fill(" ".join(p.split()), width, break_on_hyphens=False,
+                                     break_long_words=False) for p in paras)
+
+
+def table(outcomes, tmps) -> str:
+    out = ["## The cases", ""]
+    cats = list(dict.fromkeys(o.case.category for o in outcomes))
+    total = sum(o.clean for o in outcomes)
+    out.append(f"{total} of {len(outcomes)} cases clean.")
+    out.append("")
+    for cat in cats:
+        rows = [o for o in outcomes if o.case.category == cat]
+        clean = sum(o.clean for o in rows)
+        out += [f"### {cat}: {clean} of {len(rows)} clean", "",
+                "| case | what was tried | result | how: exit code; the line printed |",
+                "|---|---|---|---|"]
+        for o in rows:
+            res = "clean" if o.clean else "**not clean**"
+            out.append(f"| {o.case.name} | {_cell(o.case.tried)} | {res} | {o.how}; "
+                       f"{_line(o, tmps[o.case.name])} |")
+        out.append("")
+        notes = [(o, n) for o in rows for n in o.notes]
+        if notes:
+            out += ["Measured: " + "; ".join(f"{o.case.name}: {n}" for o, n in notes) + ".",
+                    ""]
+        bad = [o for o in rows if not o.clean]
+        for o in bad:
+            firsts = [p.splitlines()[0].replace(f"{tmps[o.case.name]}/", "")
+                      for p in o.problems]
+            out.append(f"- {o.case.name}: {_cell('; '.join(firsts))}")
+        if bad:
+            out.append("")
+    return "\n".join(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "docs" / "reliability.md"))
+    ap.add_argument("-k", default="", help="only the cases whose name contains this")
+    a = ap.parse_args(argv)
+    cases = [c for c in CASES if a.k in c.name]
+    outcomes, tmps = [], {}
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="ancf-reliability-") as base:
+        for c in cases:
+            tmp = Path(base) / c.name
+            tmps[c.name] = tmp
+            o = run_case(c, tmp)
+            outcomes.append(o)
+            print(f"{'clean' if o.clean else 'NOT CLEAN':9s} {c.category} / {c.name}: {o.how}; "
+                  f"{o.line.replace(f'{tmp}/', '')[:160]}", flush=True)
+            for p in o.problems:
+                print("    " + p.replace("\n", "\n    ")[:3000], flush=True)
+    print()
+    for cat in dict.fromkeys(o.case.category for o in outcomes):
+        rows = [o for o in outcomes if o.case.category == cat]
+        print(f"{cat}: {len(rows)} tried, {sum(o.clean for o in rows)} clean")
+    n_clean = sum(o.clean for o in outcomes)
+    print(f"all: {len(outcomes)} tried, {n_clean} clean ({time.perf_counter() - t0:.0f} s)")
+    Path(a.out).write_text(reflow(promises(outcomes)) + "\n" + table(outcomes, tmps) + "\n")
+    print(f"wrote {a.out}")
+    return 0 if n_clean == len(outcomes) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
