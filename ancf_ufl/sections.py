@@ -132,8 +132,9 @@ class HollowSection(Section):
             )
         if 2 * self.t >= min(self.b, self.h):
             raise ValueError(
-                f"section.t={self.t}: the wall must be thinner than half the outer size "
-                f"(t < {min(self.b, self.h) / 2}); for a solid bar use RectangularSection"
+                f"section.t = {self.t:g}: the wall of a hollow section must be thinner than "
+                f"half of min(b, h) (t < {min(self.b, self.h) / 2:g}); for a solid bar use "
+                "type = \"rectangle\" (RectangularSection in Python)"
             )
 
     @property

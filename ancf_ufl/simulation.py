@@ -28,11 +28,7 @@ def _material(t):
 
 
 def _section(t):
-    if t["type"] == "hollow":
-        if 2 * t["t"] >= min(t["b"], t["h"]):
-            raise SceneError(f"section.t = {t['t']:g}: the wall of type = \"hollow\" must be "
-                             f"thinner than half of min(b, h) (t < {min(t['b'], t['h']) / 2:g});"
-                             " for a solid bar use type = \"rectangle\"")
+    if t["type"] == "hollow":  # HollowSection names section.t when the wall is too thick
         return HollowSection(b=t["b"], h=t["h"], t=t["t"])
     return RectangularSection(b=t["b"], h=t["h"])
 
