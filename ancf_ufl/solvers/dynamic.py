@@ -43,6 +43,7 @@ import time
 from petsc4py import PETSc
 
 from .static import ConvergenceError, create_snes, factorise_with_plain_solve, set_default_options
+from .static import real_option as static_real_option
 
 PREFIX = "ancf_dyn_"
 INTERRUPTED = "interrupted"  # the reason that ends march() without a last row
@@ -67,24 +68,9 @@ REAL_OPTIONS = {"dt": (0.0, math.inf, False), "t_end": (0.0, math.inf, False),
 
 def real_option(name: str, default, prefix=PREFIX):
     """The PETSc option ``-<prefix><name>`` as a float (``default`` when absent), checked
-    against its range in :data:`REAL_OPTIONS`: a missing or non-numeric value, or one
-    out of range, raises ValueError naming the option, the range and a fix."""
-    opts = PETSc.Options()
-    full = prefix + name
-    if not opts.hasName(full):
-        return default
-    raw = opts.getString(full, "")
-    try:
-        value = float(raw)
-    except ValueError:
-        raise ValueError(f"-{full} {raw!r}: needs a number, e.g. -{full} 1e-3") from None
-    lo, hi, closed = REAL_OPTIONS.get(name, (-math.inf, math.inf, True))
-    ok = math.isfinite(value) and (lo <= value if closed else lo < value) and value <= hi
-    if not ok:
-        lo_s = "[" if closed else "("
-        hi_s = "inf)" if hi == math.inf else f"{hi:g}]"
-        raise ValueError(f"-{full} {raw}: allowed {lo_s}{lo:g}, {hi_s}; change the value")
-    return value
+    against its range in :data:`REAL_OPTIONS` by :func:`ancf_ufl.solvers.static.real_option`:
+    a missing or non-numeric value, or one out of range, raises ValueError."""
+    return static_real_option(prefix + name, default, REAL_OPTIONS[name])
 
 
 def time_setting(name: str, given, default: float, prefix=PREFIX) -> float:

@@ -17,6 +17,7 @@ geometrically linear solution (SNES type ``ksponly``).
 from __future__ import annotations
 
 import contextlib
+import math
 import weakref
 
 import dolfinx.fem.petsc as fem_petsc
@@ -41,6 +42,25 @@ class ConvergenceError(RuntimeError):
     def __init__(self, message, reached):
         super().__init__(message)
         self.reached = reached
+
+
+def real_option(name: str, default, bounds):
+    """The PETSc option ``-name`` as a float (``default`` when absent). ``bounds`` =
+    (lowest, highest, lowest included); the highest is included. A missing or non-numeric
+    value, or one out of range, raises ValueError naming the option and the range."""
+    opts = PETSc.Options()
+    if not opts.hasName(name):
+        return default
+    lo, hi, closed = bounds
+    allowed = f"{'[' if closed else '('}{lo:g}, {'inf)' if hi == math.inf else f'{hi:g}]'}"
+    raw = opts.getString(name, "")
+    try:
+        value = float(raw)
+    except ValueError:
+        raise ValueError(f"-{name} {raw!r}: needs a number in {allowed}") from None
+    if not (math.isfinite(value) and (lo <= value if closed else lo < value) and value <= hi):
+        raise ValueError(f"-{name} {raw}: allowed {allowed}; change the value")
+    return value
 
 
 def set_default_options(prefix: str, defaults: dict):
@@ -105,15 +125,7 @@ class StaticSolver:
         self.linear = linear
         self.initial_increment = initial_increment
         # -ancf_static_min_increment overrides (the smallest load increment tried)
-        opts = PETSc.Options()
-        name = prefix + "min_increment"
-        if opts.hasName(name):
-            raw = opts.getString(name, "")
-            try:
-                min_increment = float(raw)
-            except ValueError:
-                raise ValueError(f"-{name} {raw!r}: needs a number in (0, 1], e.g. "
-                                 f"-{name} 1e-6") from None
+        min_increment = real_option(prefix + "min_increment", min_increment, (0.0, 1.0, False))
         if not (isinstance(min_increment, (int, float)) and 0 < min_increment <= 1):
             raise ValueError(f"min_increment = {min_increment!r}: allowed (0, 1] (a fraction "
                              "of the load), e.g. 1e-6")
