@@ -183,19 +183,19 @@ def check_ancf_options(comm):
     from petsc4py import PETSc
 
     opts = PETSc.Options()
-    names = opts.getAll()
-    unused = sorted(k for k in names if k.startswith("ancf_") and "_mat_" not in k and
-                    not opts.used(k))
+    ours = [k for k in opts.getAll() if k.startswith("ancf_")]
+    used = {k for k in ours if opts.used(k)}
+    unused = sorted(k for k in ours if k not in used and "_mat_" not in k)
     if not unused:
         return
     from .solvers.dynamic import REAL_OPTIONS
 
-    valid = {k for k in names if k.startswith("ancf_") and opts.used(k)}
+    valid = set(used)
     for pre in ("ancf_dyn_", "ancf_static_"):
         valid |= {pre + c for c in COMMON_PETSC}
     valid |= {"ancf_dyn_" + k for k in REAL_OPTIONS} | {"ancf_static_min_increment"}
     bad = unused[0]
-    read = {k.split("_")[1] for k in names if k.startswith("ancf_") and opts.used(k)}
+    read = {k.split("_")[1] for k in used}
     pre = "_".join(bad.split("_")[:2])  # ancf_dyn | ancf_static | ...
     if pre.split("_")[-1] not in read and read:
         other = f"ancf_{sorted(read)[0]}"
@@ -239,7 +239,7 @@ class Collective:
             return out
         info = None
         if err is not None:
-            info = failure(err, self.debug)
+            info = failure(err)
             if info[0] == 1 or self.debug:
                 traceback.print_exception(err)
         timer = None
@@ -274,21 +274,9 @@ class Failed(Exception):
         self.code = code
 
 
-def _quiet_petsc():
-    """Bad input ends the run: PETSc's list of unused options would only add noise."""
-    try:
-        from petsc4py import PETSc
-
-        PETSc.Options()["options_left"] = "no"
-    except ImportError:
-        pass
-
-
-def failure(err, debug=False):
+def failure(err):
     """(exit code, one-line message) of an exception: 2 for bad input, 1 for a bug."""
     msg = user_error(err)
-    if msg is not None:
-        _quiet_petsc()
     if msg is None:
         return 1, f"ancf-ufl: internal error: {type(err).__name__}: {err}"
     return 2, f"ancf-ufl: error: {msg}"
@@ -318,18 +306,14 @@ class Stop:
             return bool(self.signum)
         if steps % self.every:
             return False
-        self.signum = self.dup.allreduce(self.signum, op=_mpi_max())
+        from mpi4py import MPI
+
+        self.signum = self.dup.allreduce(self.signum, op=MPI.MAX)
         return bool(self.signum)
 
     def restore(self):
         for s, h in self.old.items():
             signal.signal(s, h)
-
-
-def _mpi_max():
-    from mpi4py import MPI
-
-    return MPI.MAX
 
 
 def _fault(phase, comm):
@@ -341,21 +325,16 @@ def _fault(phase, comm):
 
 def _validate(args, petsc_args):
     """Scene, options and the output folder, checked before anything is built."""
-    from petsc4py import PETSc
-
     from .scene import SceneError, load_scene
-    from .solvers.dynamic import real_option
+    from .solvers.dynamic import time_setting
 
     if args.checkpoint_every < 0:
         raise ArgError(f"--checkpoint-every {args.checkpoint_every}: must be >= 0 (0: off)")
     scene = load_scene(args.scene)
     _petsc(scene.petsc, petsc_args)
     sol = scene["solver"]
-    for key in ("dt", "t_end", "rho_inf"):
-        v = real_option(key, None)
-        if v is not None:
-            sol[key] = v
-    PETSc.Options()  # (the solvers read the rest)
+    for key in ("dt", "t_end", "rho_inf"):  # the PETSc options over the scene's values
+        sol[key] = time_setting(key, None, sol[key])
     if sol["type"] == "dynamic" and not sol["dt"] <= sol["t_end"]:
         raise SceneError(f"dt = {sol['dt']:g} > t_end = {sol['t_end']:g}: need dt <= t_end; "
                          "lower solver.dt (or -ancf_dyn_dt)")
@@ -443,9 +422,16 @@ def _leave(target, comm):
 
 
 def _report(args, scene, summary, target, comm):
+    """The run's lines on rank 0; returns the exit code (the same on every rank)."""
     status = summary["status"]
-    if comm.rank != 0:
-        return {"complete": 0, "interrupted": 128 + _signum(summary)}.get(status, 3)
+    code = {"complete": 0, "interrupted": 128 + _signum(summary)}.get(status, 3)
+    if comm.rank == 0:
+        _print_report(args, scene, summary, target)
+    return code
+
+
+def _print_report(args, scene, summary, target):
+    status = summary["status"]
     if not args.quiet and status != "interrupted":
         f = summary["final"]
         pts = ", ".join(f"{p} ({f[p + '_x']:.6g}, {f[p + '_y']:.6g})" for p in summary["points"])
@@ -455,7 +441,7 @@ def _report(args, scene, summary, target, comm):
               f"{summary['wall_time_total']:.2f} s; final {pts}")
         print(f"results: {target.final}")
     if status == "complete":
-        return 0
+        return
     if status == "interrupted":
         ck = target.partial / "checkpoint.npz"
         at = summary.get("checkpoint_t")
@@ -463,19 +449,18 @@ def _report(args, scene, summary, target, comm):
         print(f"ancf-ufl: interrupted at t = {summary['t_reached']:.6g} s ({where}); continue "
               f"with: ancf-ufl run {scene.path} -o {target.final} --restart {ck}",
               file=sys.stderr)
-        return 128 + _signum(summary)
+        return
     if scene["solver"]["type"] == "static":
         why = _short(summary["stopped"].removeprefix("diverged: "), 180)
         print(f"ancf-ufl: the static solve is {status}: {why}; results in {target.final}",
               file=sys.stderr)
-        return 3
+        return
     at = summary.get("checkpoint_t")
     why = _short(summary["stopped"].removeprefix("diverged: "), 100)
     fix = (f"restart from t = {at:.4g} s: --restart {target.final / 'checkpoint.npz'} with a "
            "smaller solver.dt" if at is not None else "try a smaller solver.dt")
     print(f"ancf-ufl: {status} at t = {summary.get('t_reached', 0):.4g} s ({why}); results in "
           f"{target.final}; {fix}", file=sys.stderr)
-    return 3
 
 
 def _short(text, n=200):
@@ -568,33 +553,35 @@ def main(argv=None) -> int:
     except Failed as e:
         return e.code
     except Exception as err:
-        msg = user_error(err)
-        if debug or msg is None:
+        code, msg = failure(err)
+        if debug or code != 2:
             raise
-        _quiet_petsc()
-        print(f"ancf-ufl: error: {msg}", file=sys.stderr)
+        print(msg, file=sys.stderr)
         return 2
 
 
 def user_error(err) -> str | None:
     """The one line for an error of the user's input (scene, files, values, PETSc
     options), or None for anything else (a bug: its traceback is shown). A PETSc error
-    (e.g. ``-ancf_dyn_snes_type bogus``) is told by PETSc's own last message; PETSc's
-    list of the options left unused is then not printed as well."""
-    if isinstance(err, (ValueError, ImportError, FileNotFoundError)):
-        return str(err)
+    (e.g. ``-ancf_dyn_snes_type bogus``) is told by PETSc's own last message. Bad input
+    ends the run, so PETSc's list of the options left unused is switched off."""
     try:
         from petsc4py import PETSc
     except ImportError:
+        PETSc = None
+    if isinstance(err, (ValueError, ImportError, FileNotFoundError)):
+        msg = str(err)
+    elif PETSc is not None and isinstance(err, PETSc.Error):
+        lines = [re.sub(r"^\[\d+\]\s*", "", ln).strip() for ln in str(err).splitlines()]
+        detail = lines[-1] if len(lines) > 1 else f"error code {err.ierr}"
+        msg = (f"PETSc: {detail} (error code {err.ierr}); check the PETSc options given on "
+               "the command line or in the scene's [petsc] table (ancf-ufl run SCENE -help "
+               "lists ours)")
+    else:
         return None
-    if not isinstance(err, PETSc.Error):
-        return None
-    lines = [re.sub(r"^\[\d+\]\s*", "", ln).strip() for ln in str(err).splitlines()]
-    detail = lines[-1] if len(lines) > 1 else f"error code {err.ierr}"
-    PETSc.Options()["options_left"] = "no"
-    return (f"PETSc: {detail} (error code {err.ierr}); check the PETSc options given on "
-            "the command line or in the scene's [petsc] table (ancf-ufl run SCENE -help "
-            "lists ours)")
+    if PETSc is not None:
+        PETSc.Options()["options_left"] = "no"
+    return msg
 
 
 if __name__ == "__main__":
