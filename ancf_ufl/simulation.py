@@ -170,6 +170,12 @@ class Simulation:
 
     # -- running --------------------------------------------------------------------
     def columns(self):
+        """The names of a row's values (fixed once the scene is built)."""
+        if getattr(self, "_columns", None) is None:
+            self._columns = self._make_columns()
+        return self._columns
+
+    def _make_columns(self):
         cols = ["t"]
         for p in self.points:
             cols += [f"{p}_{c}" for c in ("x", "y", "vx", "vy", "ax", "ay", "thickness")]
@@ -330,18 +336,23 @@ class Simulation:
                 vtx_next[0] += out["vtx_every"]
             results.mark_good(ga)
 
+        def mark_current():
+            """Check the current state and remember it as the last good one (done already
+            when an output row was recorded at this step); raises ConvergenceError."""
+            if results.last_good is not None and results.last_good.steps == ga.steps:
+                return
+            check(ga.t, ga.q, ga.v)
+            if not all(math.isfinite(x) for x in (ga.q.norm(), ga.v.norm())):
+                raise ConvergenceError(f"the state is not finite at t = {ga.t:.6g} s", ga.t)
+            results.mark_good(ga)
+
         th_f = None if sol["theta_final"] is None else math.radians(sol["theta_final"])
 
         def after_step(ga):
             if progress is not None:
                 progress(ga.t, ga.steps)
             if checkpoint_every and ga.steps % checkpoint_every == 0:
-                if results.last_good is None or results.last_good.steps != ga.steps:
-                    check(ga.t, ga.q, ga.v)
-                    if not all(math.isfinite(x) for x in (ga.q.norm(), ga.v.norm())):
-                        raise ConvergenceError(f"the state is not finite at t = {ga.t:.6g} s",
-                                               ga.t)
-                    results.mark_good(ga)
+                mark_current()
                 results.checkpoint()
             if stop is not None and stop.requested(ga.steps):
                 return INTERRUPTED
@@ -355,26 +366,16 @@ class Simulation:
         import ancf_ufl
 
         self.time_to_first_step = time.perf_counter() - ancf_ufl.T_IMPORT
-        try:
-            reason = march(ga, t_end, times, record, after_step)
-        except ConvergenceError as e:  # a check of after_step
-            reason = f"diverged: {e}"
-        status = {"diverged": "diverged", "interrupted": "interrupted"}.get(
+        reason = march(ga, t_end, times, record, after_step)
+        status = {"diverged": "diverged", INTERRUPTED: "interrupted"}.get(
             reason.split(":")[0], "complete")
-        if status == "complete" and (results.last_good is None or
-                                     results.last_good.steps != ga.steps):
+        if status != "diverged":
             try:  # the end state passes the checks too, or the run is not complete
-                check(ga.t, ga.q, ga.v)
-                results.mark_good(ga)
+                mark_current()
             except ConvergenceError as e:
-                status, reason = "diverged", f"diverged: {e}"
-        if status == "interrupted" and results.last_good is not None and \
-                results.last_good.steps != ga.steps:
-            try:
-                check(ga.t, ga.q, ga.v)
-                results.mark_good(ga)
-            except ConvergenceError:
-                pass  # the last good state stays the checkpoint
+                if status == "complete":
+                    status, reason = "diverged", f"diverged: {e}"
+                # interrupted: the last good state stays the checkpoint
         if status != "interrupted":
             results.checkpoint()
         m.set_state(ga.q)
@@ -440,11 +441,13 @@ class EnergyBalance:
         if not math.isfinite(E):
             return f"the energy is not finite at t = {t:.6g} s"
         self.scale = max(self.scale, abs(T), abs(U), abs(dV), abs(work))
-        if self.scale > 0:
-            self.worst = max(self.worst, abs(E - self.E0) / self.scale)
-        if self.scale > 0 and abs(E - self.E0) > self.tol * self.scale:
+        if self.scale == 0:
+            return None
+        departure = (E - self.E0) / self.scale
+        self.worst = max(self.worst, abs(departure))
+        if abs(E - self.E0) > self.tol * self.scale:
             return (f"energy balance broken at t = {t:.6g} s: kinetic + strain + potential - "
-                    f"work moved by {(E - self.E0) / self.scale:+.3g} of the run's largest "
+                    f"work moved by {departure:+.3g} of the run's largest "
                     f"energy {self.scale:.3g} J (allowed {self.tol:g}: solver.energy_tol)")
         return None
 

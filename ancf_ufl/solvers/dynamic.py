@@ -398,8 +398,6 @@ def march(ga, t_end, output_times, record, after_step=None):
             while k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
                 k[0] += 1
 
-    due()
-
     def steps():
         if not ga.adapt_tol:
             for _ in range(int(round((t_end - ga.t) / ga.dt))):
@@ -421,6 +419,7 @@ def march(ga, t_end, output_times, record, after_step=None):
             yield
 
     try:
+        due()
         for _ in steps():
             due()
             reason = after_step(ga) if after_step is not None else None
