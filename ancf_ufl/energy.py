@@ -47,29 +47,42 @@ import ufl
 POISSON_TREATMENTS = ("zero", "continuum", "plane_stress", "decoupled")
 
 
+#: The allowed values of a material (lo, hi, brackets), one source for :class:`Material`
+#: and the scene's [material] table. rho = 0 is a massless model: statics only.
+MATERIAL_RANGES = {
+    "E": (0.0, 1e15, "()", "e.g. E = 2e8 (paper Table 1) or 152e9 (Table 4)"),
+    "nu": (0.0, 0.5, "[)", "e.g. nu = 0.3 for steel"),
+    "rho": (0.0, 1e6, "[)", "e.g. rho = 7750 (paper Table 1)"),
+}
+
+
+def in_interval(value: float, lo: float, hi: float, brackets: str) -> bool:
+    """Whether lo (<|<=) value (<|<=) hi, the brackets "()", "[]", "[)" or "(]" saying which."""
+    above = value >= lo if brackets[0] == "[" else value > lo
+    below = value <= hi if brackets[1] == "]" else value < hi
+    return above and below
+
+
 @dataclass(frozen=True)
 class Material:
-    """Linear elastic material: Young's modulus E (Pa), Poisson's ratio nu, density rho."""
+    """Linear elastic material: Young's modulus E (Pa), Poisson's ratio nu, density rho (kg/m^3).
+
+    Allowed: E in (0, 1e15), nu in [0, 0.5), rho in [0, 1e6) (:data:`MATERIAL_RANGES`);
+    rho = 0 models no mass and serves static solves only.
+    """
 
     E: float
     nu: float = 0.0
     rho: float = 0.0
 
     def __post_init__(self):
-        for name, lo, _hi, fix in (
-            ("E", 0.0, math.inf, "e.g. E = 2e8 (paper Table 1)"),
-            ("rho", -1e-300, math.inf, "e.g. rho = 7750 (paper Table 1)"),
-        ):
+        for name, (lo, hi, br, fix) in MATERIAL_RANGES.items():
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"material.{name}={v!r}: must be a finite number. {fix}")
-            if not v > lo:
-                raise ValueError(f"material.{name}={v!r}: must be > {max(lo, 0)}. {fix}")
-        nu = self.nu
-        if isinstance(nu, bool) or not isinstance(nu, (int, float)) or not math.isfinite(nu):
-            raise ValueError(f"material.nu={nu!r}: must be a number in [0, 0.5)")
-        if not 0.0 <= nu < 0.5:
-            raise ValueError(f"material.nu={nu!r}: allowed range [0, 0.5); e.g. nu = 0.3 for steel")
+            if not in_interval(v, lo, hi, br):
+                raise ValueError(f"material.{name}={v!r}: allowed {br[0]}{lo:g}, {hi:g}{br[1]}; "
+                                 f"{fix}")
 
 
 #: paper Table 1 (cantilever, pendulum) and Table 4 (scissor array)

@@ -565,7 +565,8 @@ class BeamModel:
         self.energy = fem.form(self.strain_energy_form())
         Vg = self.gravity_potential_form()
         self.gravity_energy = None if Vg is None else fem.form(Vg)
-        self.mass = fem.form(self.mass_form())
+        # rho = 0 is a massless model (statics): there is no mass form to build
+        self.mass = fem.form(self.mass_form()) if self.material.rho > 0 else None
         # supports and drives -> Dirichlet DOFs
         spec = self._resolve_supports()
         self.bc_values = fem.Function(self.V)

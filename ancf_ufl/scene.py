@@ -28,13 +28,16 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .energy import MATERIAL_RANGES, in_interval
+
 
 class SceneError(ValueError):
     """A bad scene: the message names the key, the allowed values and a fix."""
 
 
-# (type, default, check) per key; check is (lo, hi) for numbers, a tuple of strings for
-# choices, or None. Required keys have default REQUIRED.
+# (type, default, check) per key; check is (lo, hi) or (lo, hi, brackets) for numbers
+# (brackets "()", "[]", "[)" or "(]"; open for numbers, closed for integers unless given),
+# a tuple of strings for choices, or None. Required keys have default REQUIRED.
 REQUIRED = object()
 NUM, INT, STR, BOOL, VEC2, LIST = "number", "integer", "string", "true/false", "[x, y]", "list"
 
@@ -49,9 +52,7 @@ COMMON = {
     },
     "material": {
         "preset": (STR, None, ("table1", "table4")),
-        "E": (NUM, None, (0.0, 1e15)),
-        "nu": (NUM, None, (-1.0, 0.5)),
-        "rho": (NUM, None, (0.0, 1e6)),
+        **{k: (NUM, None, r[:3]) for k, r in MATERIAL_RANGES.items()},
     },
     "section": {
         "type": (STR, "rectangle", ("rectangle", "hollow")),
@@ -64,9 +65,9 @@ COMMON = {
         "linear": (BOOL, False, None),
         "dt": (NUM, 1e-3, (0.0, 1e6)),
         "t_end": (NUM, 1.0, (0.0, 1e9)),
-        "rho_inf": (NUM, 0.9, (0.0, 1.0, "closed")),
+        "rho_inf": (NUM, 0.9, (0.0, 1.0, "[]")),
         "theta_final": (NUM, None, (-90.0, 90.0)),
-        "min_increment": (NUM, 1e-4, (1e-12, 1.0, "closed")),
+        "min_increment": (NUM, 1e-4, (1e-12, 1.0, "[]")),
         "energy_tol": (NUM, 0.05, (0.0, 1e6)),
     },
     "output": {
@@ -126,6 +127,11 @@ def _closest(word, options):
     return f"; did you mean {m[0]!r}?" if m else f"; allowed: {', '.join(sorted(options))}"
 
 
+def brackets(typ, check) -> str:
+    """The interval brackets of a number's check: "()", "[]", "[)" or "(]"."""
+    return check[2] if len(check) > 2 else "[]" if typ == INT else "()"
+
+
 def _check(where, key, value, spec):
     typ, _, check = spec
     name = f"{where}.{key}" if where else key
@@ -138,9 +144,8 @@ def _check(where, key, value, spec):
             raise SceneError(f"{name} = {value!r}: must be finite")
         if check is not None:
             lo, hi = check[:2]
-            closed = typ == INT or len(check) > 2
-            if not (lo <= value <= hi if closed else lo < value < hi):
-                br = ("[", "]") if closed else ("(", ")")
+            br = brackets(typ, check)
+            if not in_interval(value, lo, hi, br):
                 raise SceneError(f"{name} = {value!r}: allowed {br[0]}{lo:g}, {hi:g}{br[1]}; "
                                  "change the value in the scene file")
         return float(value) if typ == NUM else int(value)
@@ -232,9 +237,9 @@ def parse_scene(text: str, path: Path | None = None) -> Scene:
     for k, v in petsc.items():
         if isinstance(v, (dict, list)):
             raise SceneError(f"petsc.{k}: must be a single value")
-    _cross_checks(kind, tables)
     if "solver" not in raw or "type" not in raw.get("solver", {}):
         tables["solver"]["type"] = spec["solver"]
+    _cross_checks(kind, tables)
     return Scene(kind, tables, {k: str(v) for k, v in petsc.items()}, path, text)
 
 
@@ -244,12 +249,15 @@ def _cross_checks(kind, t):
         raise SceneError("[material]: give preset = \"table1\" or \"table4\", or all of E, nu, rho")
     if mat["preset"] is not None and any(mat[k] is not None for k in ("E", "nu", "rho")):
         raise SceneError("[material]: give either preset or E, nu, rho, not both")
+    sol = t["solver"]
+    if sol["type"] == "dynamic" and mat["rho"] == 0:
+        raise SceneError("material.rho = 0: a dynamic run needs a mass; allowed (0, 1e6) for "
+                         "solver.type = \"dynamic\" (e.g. rho = 7750), 0 for static solves only")
     sec = t["section"]
     if sec["type"] == "hollow" and sec["t"] is None:
         raise SceneError("section.t is required for type = \"hollow\" (wall thickness, m)")
     if sec["type"] == "rectangle" and sec["t"] is not None:
         raise SceneError("section.t is only for type = \"hollow\"; remove it or change the type")
-    sol = t["solver"]
     if sol["type"] == "dynamic" and sol["dt"] > sol["t_end"]:
         raise SceneError(f"solver.dt = {sol['dt']:g} is larger than solver.t_end = "
                          f"{sol['t_end']:g}; lower dt")

@@ -36,7 +36,7 @@ DOCS = {
                              "give either a preset or all of E, nu, rho"),
     "material.E": ("Pa", "Young's modulus"),
     "material.nu": ("-", "Poisson's ratio"),
-    "material.rho": ("kg/m^3", "density"),
+    "material.rho": ("kg/m^3", "density; 0 (no mass) for static solves only"),
     "section.type": ("-", "`rectangle` (b, h) or thin-walled `hollow` (b, h, t)"),
     "section.b": ("m", "width"),
     "section.h": ("m", "height (the transverse extent in the plane)"),
@@ -259,8 +259,7 @@ def fmt_allowed(sc, typ, check):
         if check is None:
             return "any finite"
         lo, hi = check[:2]
-        closed = typ == sc.INT or len(check) > 2  # the rule of scene._check
-        br = "[]" if closed else "()"
+        br = sc.brackets(typ, check)
         return f"{br[0]}{num(lo)}, {num(hi)}{br[1]}"
     if typ == sc.STR:
         return ", ".join(f'`"{c}"`' for c in check) if isinstance(check, tuple) else "a string"

@@ -405,8 +405,9 @@ def _work_folder(ctx):
 def _dot(name):
     def fn(ctx):
         w = _work_folder(ctx)
-        out = {"dot": ".", "dotdot": "..", "cwd": str(w)}[name]
-        ctx.refused(run_short(ctx, out, "--overwrite", cwd=w))
+        out = {"dot": ".", "dotdot": "..", "cwd": str(w), "parent": str(w.parent)}[name]
+        why = "not . or .." if name in ("dot", "dotdot") else "the current folder or one of its"
+        ctx.refused(run_short(ctx, out, "--overwrite", cwd=w), why)
         ctx.expect((w / "notes.txt").is_file(), "the user's file in the current folder went")
     return fn
 
@@ -775,6 +776,8 @@ CASES = [
     Case(OUT, "dot", "-o . --overwrite (the current folder holds a file)", _dot("dot")),
     Case(OUT, "dotdot", "-o .. --overwrite", _dot("dotdot")),
     Case(OUT, "cwd-absolute", "-o <current folder, absolute> --overwrite", _dot("cwd")),
+    Case(OUT, "parent-absolute", "-o <parent of the current folder, absolute> --overwrite",
+         _dot("parent")),
     Case(OUT, "home-fake", "-o $HOME --overwrite (HOME = a folder of the test)", _fake_home),
     Case(OUT, "home-real", "-o <the real home folder> --overwrite", _protected("home")),
     Case(OUT, "root", "-o / --overwrite", _protected("root")),

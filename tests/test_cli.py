@@ -330,7 +330,7 @@ def test_every_bad_scene_value_is_refused(tmp_path, key, value):
 
 def test_log_view_prints_petsc_events(tmp_path):
     """-log_view on the command line: PETSc had started before the option was read, so the
-    log is started then (it used to end the run with 'PetscLogHandler ... not started')."""
+    log is started then (otherwise PETSc ends the run with 'PetscLogHandler ... not started')."""
     p = ancf("run", SCENES / "table2_cantilever.toml", "-o", tmp_path / "lv", "-q", "-log_view")
     assert p.returncode == 0, p.stderr
     assert "SNESSolve" in p.stdout and "PETSC ERROR" not in p.stderr
@@ -345,3 +345,152 @@ def test_mpirun_two_ranks_pendulum_equals_serial(tmp_path):
     pos = [cols.index(c) for c in cols if c.endswith(("_x", "_y"))]
     assert a.shape == b.shape and len(a) == 21
     assert np.abs(a[:, pos] - b[:, pos]).max() < 1e-10
+
+
+def _series(out):
+    d = np.load(out / "series.npz")
+    return {str(k): d["data"][:, i] for i, k in enumerate(d["columns"])}
+
+
+def test_series_velocities_and_accelerations_are_the_derivatives_of_the_positions(tmp_path):
+    """The paper's pendulum with a row per step: the velocity columns against central
+    differences of the position columns, the accelerations against second differences
+    (both O(dt^2); the accelerations carry the bar's axial vibration near 40 Hz, so their
+    second differences are off by up to 4 % of the largest value at dt = 1 ms)."""
+    sc = scene_copy(tmp_path, "fig13_pendulum.toml", t_end="0.5", every="1e-3")
+    out = tmp_path / "pend"
+    p = ancf("run", sc, "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    s = _series(out)
+    h = 1e-3
+    assert np.allclose(np.diff(s["t"]), h, rtol=1e-9)
+    for c in ("x", "y"):
+        r, v, a = s[f"tip_{c}"], s[f"tip_v{c}"], s[f"tip_a{c}"]
+        dr = (r[2:] - r[:-2]) / (2 * h)
+        d2r = (r[2:] - 2 * r[1:-1] + r[:-2]) / h**2
+        vmax, amax = np.abs(v).max(), np.abs(a).max()
+        assert vmax > 3.0 and amax > 20.0
+        assert np.abs(dr - v[1:-1]).max() < 3e-4 * vmax, c
+        assert np.abs(d2r - a[1:-1]).max() < 6e-2 * amax, c
+        assert np.median(np.abs(d2r - a[1:-1])) < 1e-2 * amax, c
+
+
+STIFF_PENDULUM = """kind = "pendulum"
+[geometry]
+length = 1.0
+[model]
+elements_per_bar = 2
+gravity = [0.0, -9.81]
+[material]
+E = 2e13
+nu = 0.0
+rho = 7800.0
+[section]
+b = 0.02
+h = 0.05
+[solver]
+dt = 1e-3
+t_end = 0.4
+rho_inf = 0.9
+[output]
+every = 1e-3
+points = ["pin", "tip"]
+vtx = false
+"""
+
+
+def test_series_energies_are_their_definitions_on_a_nearly_rigid_pendulum(tmp_path):
+    """A bar 1e5 times stiffer than Table 1's swings as a rigid bar (sag 2e-5 of L): the
+    kinetic column is 1/2 rho (A L^3/3 + I L) omega^2 (the section's rotary inertia
+    included), omega = (x v_y - y v_x)/|r|^2 from the tip columns; the gravity column is
+    rho A L g y_tip / 2; no point force, so no work; the strain energy stays small."""
+    sc = tmp_path / "stiff.toml"
+    sc.write_text(STIFF_PENDULUM)
+    out = tmp_path / "stiff"
+    p = ancf("run", sc, "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    s = _series(out)
+    rho, b, h, L, g = 7800.0, 0.02, 0.05, 1.0, 9.81
+    A, I = b * h, b * h**3 / 12
+    x, y = s["tip_x"], s["tip_y"]
+    omega = (x * s["tip_vy"] - y * s["tip_vx"]) / (x * x + y * y)
+    T = 0.5 * rho * (A * L**3 / 3 + I * L) * omega**2
+    Tmax = T.max()
+    assert Tmax > 30.0  # it fell about 0.9 m of its 1 m
+    assert np.abs(s["kinetic"] - T).max() < 1e-4 * Tmax
+    assert np.abs(s["gravity"] - rho * A * L * g * y / 2).max() < 1e-5 * Tmax
+    assert np.all(s["work"] == 0.0)
+    assert s["strain"].min() >= 0.0 and s["strain"].max() < 1e-2 * Tmax
+    assert np.abs(s["pin_x"]).max() < 1e-14 and np.abs(s["pin_vx"]).max() < 1e-14
+    # the thickness column h |r_y|: a rigid bar keeps its section while r_y turns with it
+    assert np.abs(s["tip_thickness"] / h - 1).max() < 1e-5
+    assert np.abs(s["tip_y"]).max() > 0.5  # r_y turned far from (0, 1)
+
+
+def test_series_work_is_the_force_times_the_displacement(tmp_path):
+    """The force-driven 3-SLE array: the work column is F (y_a1(t) - y_a1(0)) from the a1
+    position column (F = -0.1 N along Y at a1), zero at t = 0, and kinetic + strain = work
+    (no gravity) within the run's own balance."""
+    sc = scene_copy(tmp_path, "fig16_scissor_array.toml", t_end="2.0",
+                    points='["a1", "a4"]')
+    out = tmp_path / "work"
+    p = ancf("run", sc, "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    s = _series(out)
+    W = -0.1 * (s["a1_y"] - s["a1_y"][0])
+    assert s["work"][0] == 0.0 and W[-1] > 2e-4
+    assert np.abs(s["work"] - W).max() < 1e-12 * W.max()
+    assert np.abs(s["kinetic"] + s["strain"] - s["work"]).max() < 1e-2 * W.max()
+
+
+# the [material] table takes exactly the values Material takes: each bad value is refused by
+# the scene itself, with its own line naming the key and the range
+BAD_MATERIAL = [("E", "0.0", "material.E = 0.0: allowed (0, 1e+15)"),
+                ("E", "-2e8", "material.E = -200000000.0: allowed (0, 1e+15)"),
+                ("nu", "-0.5", "material.nu = -0.5: allowed [0, 0.5)"),
+                ("nu", "0.5", "material.nu = 0.5: allowed [0, 0.5)"),
+                ("rho", "-1.0", "material.rho = -1.0: allowed [0, 1e+06)"),
+                ("rho", "0.0", "material.rho = 0: a dynamic run needs a mass"),
+                ("rho", "nan", "material.rho = nan: must be finite")]
+
+
+@pytest.mark.parametrize("key,value,needle", BAD_MATERIAL)
+def test_scene_material_ranges_are_materials(key, value, needle):
+    from ancf_ufl import Material
+    from ancf_ufl.scene import SceneError, parse_scene
+
+    text = STIFF_PENDULUM.replace(f"\n{key} = ", f"\n{key} = {value}\n#", 1)
+    with pytest.raises(SceneError) as e:
+        parse_scene(text)
+    assert needle in str(e.value) and "\n" not in str(e.value)
+    v = float(value)
+    if key != "rho" or v != 0.0:  # Material refuses the same value (rho = 0 is static-only)
+        kw = {"E": 2e13, "nu": 0.0, "rho": 7800.0, key: v}
+        with pytest.raises(ValueError, match=f"material.{key}="):
+            Material(**kw)
+
+
+def test_a_bad_material_value_from_the_command_line_is_one_line(tmp_path):
+    """nu = -0.5 (an auxetic material, outside Material's [0, 0.5)): the scene check refuses
+    it before anything is built, exit 2, one line, nothing written."""
+    sc = tmp_path / "auxetic.toml"
+    sc.write_text(STIFF_PENDULUM.replace("\nnu = 0.0", "\nnu = -0.5"))
+    out = tmp_path / "bad"
+    p = ancf("run", sc, "-o", out)
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    assert p.stderr.strip() == ("ancf-ufl: error: material.nu = -0.5: allowed [0, 0.5); change "
+                                "the value in the scene file")
+    assert not out.exists() and not (tmp_path / "bad.partial").exists()
+
+
+def test_a_static_scene_takes_a_massless_material_and_the_edges_of_the_ranges(tmp_path):
+    """rho = 0 and nu = 0 (the closed ends) are accepted; the Table 2 cantilever then gives
+    the same tip as with Table 1's density (statics does not see the mass)."""
+    sc = tmp_path / "massless.toml"
+    sc.write_text((SCENES / "table2_cantilever.toml").read_text().replace(
+        'preset = "table1"', "E = 2e8\nnu = 0.0\nrho = 0.0\n#"))
+    out = tmp_path / "massless"
+    p = ancf("run", sc, "-o", out, "-q")
+    assert p.returncode == 0, p.stderr
+    assert summary(out)["final"]["tip_y"] == pytest.approx(
+        -an.tip_deflection_nonlocking_1el(1, 1, 2e8, 0.02**4 / 12, 0.02), rel=1e-9)

@@ -53,9 +53,29 @@ class Oscillator:
         pass
 
 
+# Chung & Hulbert (1993), Eq. 25 and 17: alpha_m = (2 rho - 1)/(rho + 1),
+# alpha_f = rho/(rho + 1), gamma = 1/2 - alpha_m + alpha_f, beta = (1 - alpha_m + alpha_f)^2/4,
+# evaluated by hand (fractions) and written as numbers: (alpha_m, alpha_f, gamma, beta).
+CHUNG_HULBERT = {
+    0.0: (-1.0, 0.0, 1.5, 1.0),
+    0.5: (0.0, 0.3333333333333333, 0.8333333333333334, 0.4444444444444444),
+    0.8: (0.3333333333333333, 0.4444444444444444, 0.6111111111111112, 0.30864197530864196),
+    0.9: (0.42105263157894735, 0.47368421052631576, 0.5526315789473684, 0.2770083102493075),
+    1.0: (0.5, 0.5, 0.5, 0.25),
+}
+
+
+@pytest.mark.parametrize("rho", sorted(CHUNG_HULBERT))
+def test_chung_hulbert_parameters_are_the_published_ones(rho):
+    assert chung_hulbert(rho) == pytest.approx(CHUNG_HULBERT[rho], abs=1e-15)
+    ga = GeneralizedAlpha(Oscillator(1.0), dt=0.1, rho_inf=rho)
+    assert (ga.am, ga.af, ga.gamma, ga.beta) == pytest.approx(CHUNG_HULBERT[rho], abs=1e-15)
+
+
 def amplification_reference(omega_h, rho):
-    """The scheme's 3x3 amplification matrix of (q, h v, h^2 a), from Chung-Hulbert's equations."""
-    am, af, g, b = chung_hulbert(rho)
+    """The scheme's 3x3 amplification matrix of (q, h v, h^2 a), from Chung-Hulbert's equations
+    with the published parameters (CHUNG_HULBERT), not the code's."""
+    am, af, g, b = CHUNG_HULBERT[rho]
     w2 = omega_h**2
     # unknowns (q1, v1, a1) in units h = 1
     L = np.array([[w2 * (1 - af), 0, 1 - am], [1, 0, -b], [0, 1, -g]])
@@ -397,3 +417,115 @@ def test_stage_residual_equals_the_composed_one(case):
     assert ref.norm() > 1.0
     ref.axpy(-1.0, fast)
     assert ref.norm() <= 1e-13 * fast.norm()
+
+
+def _oscillator_step(rho, h, t0, omega=2 * math.pi):
+    """One step of m a + k q = 0 from the exact state q = cos(omega t) at t0: (ga, a0, q1 error)."""
+    ga = GeneralizedAlpha(Oscillator(omega), dt=h, rho_inf=rho)
+    exact = (math.cos(omega * t0), -omega * math.sin(omega * t0), -omega**2 * math.cos(omega * t0))
+    for vec, val in zip((ga.q, ga.v, ga.a), exact, strict=True):
+        vec.setValue(0, val)
+        vec.assemble()
+    a0 = ga.a.getValue(0)
+    accepted = ga.step()
+    return ga, a0, ga.q.getValue(0) - math.cos(omega * (t0 + h)), accepted
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.5, 0.9, 1.0])
+def test_local_error_estimate_tracks_the_true_local_error(rho):
+    """The adaptive controller's estimate e = h^2 (beta - 1/6)(a_{n+1} - a_n) (Zienkiewicz-Xie)
+    against the true local error of one step from the exact state of the linear oscillator,
+    at instants where the jerk q''' is not small. For rho = 1 (trapezoidal Newmark) the
+    estimate is the leading local error term: ratio 1 within 2 %. For rho < 1 the alpha terms
+    add to the local error and the estimate is within [0.9, 1.5] of it (measured 1.18-1.43)."""
+    beta = CHUNG_HULBERT[rho][3]
+    band = (0.98, 1.02) if rho == 1.0 else (0.9, 1.5)
+    for t0 in (0.1, 0.2, 0.35):
+        h = 1e-3
+        ga, a0, true, _ = _oscillator_step(rho, h, t0)
+        estimate = h * h * abs(beta - 1 / 6) * abs(ga.a.getValue(0) - a0)
+        assert band[0] < estimate / abs(true) < band[1], (t0, estimate / abs(true))
+
+
+@pytest.mark.parametrize("tol,accepted", [(1e-4, True), (1e-5, False)])
+def test_next_step_is_the_documented_formula(tol, accepted):
+    """With -ancf_dyn_adapt_tol TOL: eta = h^2 |beta - 1/6| |a_{n+1} - a_n|_inf / TOL; the next
+    step is h min(2, max(1/5, 0.9 eta^(-1/3))); eta > 1 rejects the step (state kept)."""
+    rho, h, t0 = 0.9, 1e-2, 0.2
+    beta = CHUNG_HULBERT[rho][3]
+    opts = PETSc.Options()
+    opts["ancf_dyn_adapt_tol"] = tol
+    try:
+        ga, a0, _, ok = _oscillator_step(rho, h, t0)
+    finally:
+        del opts["ancf_dyn_adapt_tol"]
+    assert ok is accepted
+    if accepted:
+        a1 = ga.a.getValue(0)
+        assert ga.t == pytest.approx(h) and ga.steps == 1
+    else:  # the state stays: recompute a1 from a step that is accepted
+        assert ga.t == 0.0 and ga.steps == 0 and ga.rejected == 1
+        assert ga.q.getValue(0) == math.cos(2 * math.pi * t0)
+        a1 = _oscillator_step(rho, h, t0)[0].a.getValue(0)
+    eta = h * h * abs(beta - 1 / 6) * abs(a1 - a0) / tol
+    assert (eta < 1) is accepted and 0.05 < eta < 5  # unclamped: the exponent shows
+    assert ga.dt == pytest.approx(h * min(2.0, max(0.2, 0.9 * eta ** (-1 / 3))), rel=1e-12)
+
+
+def test_a_massless_model_is_refused_for_dynamics():
+    """rho = 0 serves statics; a dynamic problem on it is one clear error, not a UFL one."""
+    from ancf_ufl import Bar, BeamModel, ModelError, RectangularSection
+    from ancf_ufl.solvers import BeamProblem
+
+    m = BeamModel([Bar((0, 0), (1, 0), 1)], "nonlocking", Material(E=2e8),
+                  RectangularSection(0.02, 0.02))
+    m.pin(0, 0.0)
+    with pytest.raises(ModelError, match=r"material.rho=0.*allowed \(0, 1e6\)"):
+        BeamProblem(m)
+
+
+class _InertiaOutsideTheForms:
+    """A BeamProblem seen without ``inertia_in_forms``: its forms hold f_int - f_ext only
+    (c = 0, g = 0) and the integrator adds M [(1-am) a1 + am a_n] and shift M itself, with
+    the assembled mass matrix: the textbook path, against which the in-forms path is checked."""
+
+    inertia_in_forms = False
+
+    def __init__(self, p):
+        self.p = p
+        p.set_inertia(0.0, p.create_vector())
+
+    def __getattr__(self, name):
+        if name == "stage_residual":
+            raise AttributeError(name)
+        return getattr(self.p, name)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.8])
+def test_inertia_in_the_forms_equals_the_mass_matrix_path(rho):
+    """The beam problems carry the inertia inside their forms: the stage acceleration
+    c q_alpha + g with g built from alpha_m, alpha_f, beta per step. The same pendulum (a
+    gravity-loaded bar pinned at one end, 2 elements, 40 steps) stepped with the mass
+    matrix outside the forms gives the same states to round-off; the parameters enter the
+    two paths through different code."""
+    from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
+    from ancf_ufl.solvers import BeamProblem
+
+    states = []
+    for outside in (False, True):
+        m = BeamModel([Bar((0, 0), (1, 0), 2)], "nonlocking", TABLE1,
+                      RectangularSection(0.02, 0.02), gravity=(0.0, -9.81))
+        m.pin(0, 0.0)
+        p = BeamProblem(m)
+        ga = GeneralizedAlpha(_InertiaOutsideTheForms(p) if outside else p, dt=5e-3,
+                              rho_inf=rho)
+        assert ga._forms is not outside
+        q0 = m.create_vector()
+        m.get_state(q0)
+        ga.set_initial_state(q0)
+        for _ in range(40):
+            assert ga.step()
+        states.append((ga.q.array.copy(), ga.v.array.copy(), ga.a.array.copy()))
+    for x, y in zip(*states, strict=True):
+        assert np.abs(x - y).max() < 1e-9 * np.abs(y).max()
+    assert np.abs(states[0][0] - q0.array).max() > 0.01  # it swung (the tip fell > 1 cm)

@@ -213,3 +213,91 @@ def test_static_lu_uses_the_plain_triangular_solve():
     v_ref, u_ref = an.elastica_cantilever(k)
     assert -r[1] == pytest.approx(v_ref, rel=5e-4)
     assert 1 - r[0] == pytest.approx(u_ref, rel=1e-3)
+
+
+# The element law of each Poisson treatment, written out from its definition (not from
+# ancf_ufl.energy): (bending modulus D, shear modulus G). The element's section vector is
+# independent of y, so E22 cannot vary through the height: bending sees c11 (E22 stays 0
+# under a transverse tip load, no axial force) and the shear strain is constant over the
+# section (shear factor 1).
+E_, NU = 2e8, 0.3
+G_NU = E_ / (2 * (1 + NU))
+POISSON_LAWS = {
+    "zero": (E_, E_ / 2),  # nu set to 0: lambda = 0, mu = E/2
+    "decoupled": (E_, G_NU),  # E on E11, the true G on the shear
+    "plane_stress": (E_ / (1 - NU**2), G_NU),  # lambda* + 2 mu = E/(1-nu^2)
+    "continuum": (E_ * (1 - NU) / ((1 + NU) * (1 - 2 * NU)), G_NU),  # lambda + 2 mu
+}
+
+
+@pytest.mark.parametrize("law", sorted(POISSON_LAWS))
+def test_every_poisson_law_on_a_thick_cantilever_is_timoshenko_with_its_moduli(law):
+    """h/L = 0.1, nu = 0.3: one non-locking element reproduces Timoshenko's tip deflection
+    F L^3/(3 D I) + F L/(G A) with the law's own D and G exactly (its r_c is cubic and r_y
+    quadratic: the Timoshenko solution lies in the space). Shear is 0.5-0.9 % of the
+    deflection here, so a wrong G changes the answer well beyond round-off."""
+    D, G = POISSON_LAWS[law]
+    sec = RectangularSection(0.1, 0.1)
+    mat = Material(E=E_, nu=NU)  # rho = 0: a static model needs no mass
+    m, _ = cantilever("nonlocking", 1, 1.0, section=sec, material=mat, poisson=law)
+    bending, shear = 1.0 / (3 * D * sec.I), 1.0 / (G * sec.area)
+    assert shear / (bending + shear) > 4e-3
+    assert -m.value(0, 1.0)[1] == pytest.approx(bending + shear, rel=1e-9)
+
+
+def test_section_properties_are_their_closed_forms():
+    """A, I and the section's Gauss rule against the closed forms of a rectangle and a
+    thin-walled tube (b != h, so a swapped width and height shows): A = b h - b_i h_i,
+    I = (b h^3 - b_i h_i^3)/12, int y^4 dA = (b h^5 - b_i h_i^5)/80, b_i = b - 2t."""
+    from ancf_ufl import HollowSection
+
+    b, h, t = 0.012, 0.02, 0.0015
+    bi, hi = b - 2 * t, h - 2 * t
+    cases = [(RectangularSection(b, h), b * h, b * h**3 / 12, b * h**5 / 80),
+             (HollowSection(b, h, t), b * h - bi * hi, (b * h**3 - bi * hi**3) / 12,
+              (b * h**5 - bi * hi**5) / 80)]
+    for sec, A, I, I4 in cases:
+        assert sec.area == pytest.approx(A, rel=1e-13)
+        assert sec.I == pytest.approx(I, rel=1e-13)
+        y, w = sec.quadrature(3)  # exact to degree 5
+        assert w.sum() == pytest.approx(A, rel=1e-13)
+        assert (w * y).sum() == pytest.approx(0.0, abs=1e-13 * A * h)
+        assert (w * y**2).sum() == pytest.approx(I, rel=1e-12)
+        assert (w * y**4).sum() == pytest.approx(I4, rel=1e-12)
+    # the paper's tube (section 7.1, 10 x 10 mm, 0.4 mm wall), as numbers
+    tube = HollowSection(0.01, 0.01, 0.0004)
+    assert tube.area == pytest.approx(1.536e-5, rel=1e-12)
+    assert tube.I == pytest.approx((1e-8 - 0.0092**4) / 12, rel=1e-12)
+    assert tube.I == pytest.approx(2.363392e-10, rel=1e-12)
+
+
+# (axial modulus, lateral strain / axial strain) of each law for a bar whose section may
+# contract freely (E22 uniform through the height): eliminating E22 from the energy gives
+# c11 - c12^2/c22 and E22/E11 = -c12/c22, written out per law
+AXIAL_LAWS = {
+    "zero": (E_, 0.0),
+    "decoupled": (E_, 0.0),
+    "plane_stress": (E_, -NU),  # plane stress: E, the Poisson contraction -nu
+    "continuum": (E_ / (1 - NU**2), -NU / (1 - NU)),  # plane strain: E/(1-nu^2), -nu/(1-nu)
+}
+
+
+@pytest.mark.parametrize("law", sorted(AXIAL_LAWS))
+def test_every_poisson_law_on_an_axial_bar_stretches_and_contracts_as_its_closed_form(law):
+    """A bar pinned at one end, on a roller at the other, pulled along its axis (small force,
+    linear solve): the extension F L/(D A) and the section thickness h (1 + ratio eps) at
+    every node with the law's axial modulus D and contraction ratio. The E11-E22 coupling
+    shows here (bending does not see it)."""
+    D, ratio = AXIAL_LAWS[law]
+    sec = RectangularSection(0.02, 0.02)
+    m = BeamModel([Bar((0, 0), (1.0, 0), 2)], "nonlocking", Material(E=E_, nu=NU), sec,
+                  poisson=law)
+    m.pin(0, 0.0)
+    m.slider(0, 1.0, "x")
+    F = 1.0
+    m.add_force(0, 1.0, (F, 0.0))
+    StaticSolver(m, linear=True).solve()
+    eps = F / (D * sec.area)
+    assert m.value(0, 1.0)[0] - 1.0 == pytest.approx(eps, rel=1e-9)
+    for f in (0.0, 0.25, 0.5, 0.75, 1.0):
+        assert m.thickness(0, f) / sec.h - 1 == pytest.approx(ratio * eps, rel=1e-6, abs=1e-15)

@@ -460,3 +460,68 @@ def test_joint_gap_measures_a_violated_joint():
     if len(d):
         f.x.array[d] += [3e-3, 4e-3]
     assert m.joint_gap(f) == pytest.approx(5e-3, rel=1e-8)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("loaded_bar", [0, 1])
+def test_two_bar_truss_under_a_force_on_its_pin_joint(loaded_bar):
+    """Two bars from the supports (0, 0) and (2, 0) to a pin joint at (1, 1), pinned at the
+    supports, a downward force F on the joint, given on either bar's node of it (the first
+    node of a joint is the master, the other is condensed away): each bar carries
+    N = F/(2 sin a) in compression, and the apex drops by F L/(2 E A sin^2 a) (small
+    deflection, a = 45 deg, L = sqrt 2), the classical truss closed form."""
+    from ancf_ufl import TABLE1, RectangularSection, StaticSolver
+
+    sec = RectangularSection(0.02, 0.02)
+    m = BeamModel([Bar((0, 0), (1, 1), 2), Bar((2, 0), (1, 1), 2)], "nonlocking", TABLE1, sec)
+    m.pin(0, 0.0)
+    m.pin(1, 0.0)
+    m.join([(0, 1.0), (1, 1.0)])
+    F = 1.0
+    m.add_force(loaded_bar, 1.0, (0.0, -F))
+    StaticSolver(m, linear=True).solve()
+    a, L = math.pi / 4, math.sqrt(2.0)
+    drop = F * L / (2 * TABLE1.E * sec.area * math.sin(a) ** 2)
+    for b in (0, 1):
+        x, y = m.value(b, 1.0)
+        assert 1.0 - y == pytest.approx(drop, rel=1e-9)
+        assert x == pytest.approx(1.0, abs=1e-14)  # symmetric: the apex drops vertically
+
+
+def test_rigid_joint_rates_are_the_derivatives_of_the_positions():
+    """The rigid model's joint kinematics by the chain rule against central differences in
+    time of its own positions and velocities, for a and b joints (x and y), along a
+    force-driven solution (dense output, 8th order)."""
+    rig = RigidScissorArray(3, 1.0, STEEL.rho * PAPER_SECTION.area, STEEL.rho * PAPER_SECTION.I,
+                            force_y=-0.1, gravity=(0.3, -0.5))
+    sol = rig.solve(math.radians(80), 8.0)
+    dt = 1e-4
+    for name in ("a3", "b4", "a1"):
+        for t in (2.0, 5.0, 7.5):
+            (p0, v0, _), (p1, v1, _) = sol.joint(name, t - dt), sol.joint(name, t + dt)
+            _, v, a = sol.joint(name, t)
+            assert np.allclose((np.array(p1) - p0) / (2 * dt), v, rtol=1e-6, atol=1e-9)
+            assert np.allclose((np.array(v1) - v0) / (2 * dt), a, rtol=1e-5, atol=1e-8)
+            assert np.abs(a).max() > 1e-4  # not a trivially zero rate
+
+
+def test_prescribed_kinematics_are_the_derivatives_of_the_angle():
+    """For a prescribed slider height y(t): theta = asin(y/L), and the model's angular
+    velocity and acceleration against central differences of that closed form."""
+    L, T = 0.5, 4.0
+    rig = RigidScissorArray(3, L, 1.0)
+    y0, y1 = L * math.sin(math.radians(80)), L * math.sin(math.radians(40))
+
+    def y_a1(t):
+        S, dS, ddS = smooth_step(t, T)
+        return y0 + (y1 - y0) * S, (y1 - y0) * dS, (y1 - y0) * ddS
+
+    state = prescribed_kinematics(rig, y_a1)
+    theta = lambda t: math.asin(y_a1(t)[0] / L)  # noqa: E731
+    h = 1e-4
+    for t in (0.7, 1.9, 3.1):
+        th, w, al = state(t)
+        assert th == pytest.approx(theta(t), rel=1e-14)
+        assert w == pytest.approx((theta(t + h) - theta(t - h)) / (2 * h), rel=1e-6)
+        assert al == pytest.approx((theta(t + h) - 2 * theta(t) + theta(t - h)) / h**2,
+                                   rel=1e-5)

@@ -120,3 +120,30 @@ def test_temperature_as_function_and_ufl_expression():
         assert m.value(0, 1.0)[0] == pytest.approx(1 + ALPHA * c / 2, rel=1e-12)
         assert m.strain_energy() < 1e-18
         assert th.fields["mean"] is not None
+
+
+@pytest.mark.parametrize("el", ["nonlocking", "classical"])
+def test_free_expansion_with_the_section(el):
+    """transverse=True: the section expands too. A bar pinned at one end and on a roller at
+    the other (no support holds r_y) under a uniform dT: length L (1 + alpha dT), section
+    thickness h (1 + alpha dT) at every node that carries r_y, zero strain energy."""
+    dT = 80.0
+    m = bar(el, 2)
+    m.pin(0, 0.0)
+    m.slider(0, 1.0, "x")
+    m.add_thermal_strain(ALPHA, mean=dT, transverse=True)
+    StaticSolver(m).solve()
+    grow = 1 + ALPHA * dT
+    assert m.value(0, 1.0)[0] == pytest.approx(grow, rel=1e-12)
+    fractions = (0.0, 0.25, 0.5, 0.75, 1.0) if el == "nonlocking" else (0.0, 0.5, 1.0)
+    for f in fractions:
+        assert m.thickness(0, f) == pytest.approx(SEC.h * grow, rel=1e-12), f
+        assert m.value(0, f, "r_y")[0] == pytest.approx(0.0, abs=1e-12)
+    assert m.strain_energy() < 1e-20
+    # the axial-only strain leaves the section at h: the transverse part is what moved it
+    m2 = bar(el, 2)
+    m2.pin(0, 0.0)
+    m2.slider(0, 1.0, "x")
+    m2.add_thermal_strain(ALPHA, mean=dT)
+    StaticSolver(m2).solve()
+    assert m2.thickness(0, 0.5) == pytest.approx(SEC.h, rel=1e-9)

@@ -448,6 +448,11 @@ class BeamProblem:
         import dolfinx.fem.petsc as fem_petsc
 
         self._fp = fem_petsc
+        if not model.material.rho > 0:
+            from ..model import ModelError
+
+            raise ModelError(f"material.rho={model.material.rho!r}: a dynamic run needs a mass; "
+                             "allowed (0, 1e6) kg/m^3, e.g. rho = 7750 (paper Table 1)")
         model.compile()
         self.model = model
         self.comm = model.comm
