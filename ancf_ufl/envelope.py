@@ -49,6 +49,10 @@ def slenderness(h_over_L, element="nonlocking", nel=8, nonlinear=True):
     # non-locking: exact Timoshenko (cubic interpolation); classical: its discretisation
     # error (second order) and, in large deflection, its locking
     lin_tol, nl_tol = (1e-6, 2e-3) if element == "nonlocking" else (1e-2, 1e-2)
+    # a direct solve loses about cond * eps of relative accuracy: at h/L = 1e-4 (cond 2.4e10)
+    # that is 5e-6, above the element's own error; the bound is 10 cond eps on top
+    if math.isfinite(out["condition"]):
+        lin_tol += 10 * out["condition"] * float(np.finfo(float).eps)
     ok = abs(out["linear_ratio"] - 1) < lin_tol
     if nonlinear:
         m2 = BeamModel([Bar((0, 0), (1, 0), nel)], element, TABLE1, sec)
