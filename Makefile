@@ -11,7 +11,7 @@ endif
 PY := $(INENV) python3
 PYTEST_ARGS ?=
 
-.PHONY: env test test-mpi demo demos bench lint clean
+.PHONY: env test test-mpi demo demos bench lint mutants clean
 
 env:
 	@scripts/env
@@ -44,6 +44,10 @@ bench: $(ENVDEP)
 # ruff (scripts/packages.txt); any finding is an error (the rules are in pyproject.toml)
 lint: $(ENVDEP)
 	$(INENV) ruff check .
+
+# the standing mutation check (docs/testing.md): minutes, not part of make test
+mutants: $(ENVDEP)
+	$(PY) scripts/mutants.py -j 2
 
 clean:
 	rm -rf results .pytest_cache

@@ -181,6 +181,9 @@ def test_checkpoint_restart_reproduces_the_run(tmp_path, newton, tol):
     assert np.abs(a[:, pos] - b[:, pos]).max() < tol
     if newton == "full":
         assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+    # the restarted run counts on from the checkpoint: 300 steps of 1 ms in all
+    assert summary(rest)["steps"] == summary(full)["steps"] == 300
+    assert summary(rest)["t_reached"] == pytest.approx(0.3, abs=1e-12)
 
 
 def run_serial_and_two_ranks(tmp_path, sc, timeout=600):

@@ -1,0 +1,362 @@
+"""A standing mutation check: plausible bugs, one at a time, each against the tests that
+exist to catch it (``make mutants``).
+
+Each mutation replaces one piece of code (``old``, found exactly once in ``ancf_ufl/``, in
+whichever module holds it: a mutation names code, not a file or a line, so moving code
+between modules keeps the list valid) by a plausible bug (``new``), runs the tests named
+for it with a time limit, and restores the file. A mutation is *caught* when those tests
+fail, *survived* when they pass. The run works on a copy of the checkout's tracked files
+(in a temporary folder, removed at the end; no git needed), so the checkout is never modified.
+
+Usage (inside the root: ``make mutants``)::
+
+    python3 scripts/mutants.py            # all mutations, print the score and survivors
+    python3 scripts/mutants.py --list     # the list, nothing run
+    python3 scripts/mutants.py --only ID [ID ...]
+    python3 scripts/mutants.py -j 2       # two mutations at a time (one copy each)
+
+Exit 0 when the score is at least ``--target`` (default 0.9, survivors listed in
+:data:`EQUIVALENT` not counted against it), 1 otherwise, 2 for a stale list (an ``old``
+that is not found exactly once, or tests that fail before any mutation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutant:
+    id: str
+    old: str
+    new: str
+    tests: tuple  # pytest arguments: files, -k expressions
+    why: str  # the bug it stands for
+
+
+def M(id, old, new, tests, why):  # noqa: N802 - a table constructor
+    """``tests``: test files, then optionally ``-k EXPRESSION`` (the rest of the string);
+    a leading ``mpirun`` runs them on 2 ranks (the tests marked ``mpi``)."""
+    files, _, expr = tests.partition(" -k ")
+    return Mutant(id, old, new, tuple(files.split()) + (("-k", expr) if expr else ()), why)
+
+
+STATICS = "tests/test_statics.py"
+DYN = "tests/test_dynamics.py"
+STRUCT = "tests/test_structures.py"
+THERMAL = "tests/test_thermal.py"
+CLI = "tests/test_cli.py"
+ELEMENTS = "tests/test_elements.py"
+
+MUTANTS = [
+    # -- constitutive law and strain (energy) ------------------------------------------------
+    M("decoupled-G", "return E, E, 0.0, mu", "return E, E, 0.0, E / 2.0",
+      f"{STATICS} -k poisson_law", "the decoupled law ignores nu in G"),
+    M("plane-stress-lambda", "lam = E * nu / (1.0 - nu**2)", "lam = E * nu / (1.0 - nu)",
+      f"{STATICS} -k poisson_law", "plane-stress lambda* with a wrong denominator"),
+    M("continuum-lambda", "lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))",
+      "lam = E * nu / ((1.0 + nu) * (1.0 - nu))",
+      f"{STATICS} -k poisson_law or continuum", "the 3D Lame lambda mistyped"),
+    M("zero-law-G", "return E, E, 0.0, E / 2.0", "return E, E, 0.0, E",
+      f"{STATICS} -k thick_beam or table2", "nu = 0 with G = E instead of E/2"),
+    M("shear-strain-half", "E12 = 0.5 * ufl.dot(rs, ry)", "E12 = ufl.dot(rs, ry)",
+      f"{STATICS} -k thick_beam or table2", "engineering instead of tensor shear strain"),
+    M("transverse-strain", "E22 = 0.5 * (ufl.dot(ry, ry) - 1.0)", "E22 = ufl.dot(ry, ry) - 1.0",
+      f"{STATICS} -k table3 or poisson", "the transverse Green strain without its 1/2"),
+    M("coupling-term", "c12 * E11 * E22", "2.0 * c12 * E11 * E22",
+      f"{STATICS} -k axial_bar", "the E11-E22 coupling counted twice"),
+    M("rotary-inertia", "+ A2 * ufl.dot(u_y, v_y))", "+ 0.0 * ufl.dot(u_y, v_y))",
+      f"{CLI} -k nearly_rigid", "the section's rotary inertia dropped from the mass"),
+    M("mass-coupling", "A1 * (ufl.dot(u_c, v_y) + ufl.dot(u_y, v_c))",
+      "A1 * (ufl.dot(u_c, v_y) - ufl.dot(u_y, v_c))",
+      f"{ELEMENTS} -k mass", "an unsymmetric first-moment term in the mass (zero for "
+      "centred sections)"),
+    # -- thermal strain ----------------------------------------------------------------------
+    M("thermal-green", "eth = e + 0.5 * e * e", "eth = e",
+      f"{THERMAL} -k axial_force", "the thermal stretch linearised in the Green strain"),
+    M("thermal-transverse", "return (eth, eth if self.transverse else None)",
+      "return (eth, None)", f"{THERMAL} -k with_the_section", "transverse=True ignored"),
+    M("thermal-gradient-sign", 'return self.fields["mean"] + y * self.fields["gradient"]',
+      'return self.fields["mean"] - y * self.fields["gradient"]',
+      f"{THERMAL} -k circle", "the hot side on the wrong face"),
+    # -- sections ----------------------------------------------------------------------------
+    M("tube-webs", "(-h2 + t, h2 - t, 2 * t),  # the two webs",
+      "(-h2 + t, h2 - t, t),  # the two webs", f"{STATICS} -k section_properties",
+      "one web instead of two in the tube"),
+    M("rectangle-b-h", "return [(-self.h / 2, self.h / 2, self.b)]",
+      "return [(-self.b / 2, self.b / 2, self.h)]", f"{STATICS} -k section_properties",
+      "width and height swapped"),
+    M("gauss-recurrence", "beta[k] = norm if k == 0 else norm / norm_prev",
+      "beta[k] = norm", f"{STATICS} -k section_properties",
+      "a wrong Stieltjes recurrence in the section's Gauss rule"),
+    M("second-moment-centroid", "self.moment(2) - self.moment(1) ** 2 / self.moment(0)",
+      "self.moment(2)", f"{STATICS} -k section_properties",
+      "I about y = 0 instead of the centroid"),
+    # -- time integration --------------------------------------------------------------------
+    M("alpha-m", "am = (2 * rho_inf - 1) / (rho_inf + 1)",
+      "am = (2 * rho_inf - 1) / (rho_inf + 2)", f"{DYN} -k chung_hulbert",
+      "Chung-Hulbert alpha_m mistyped"),
+    M("beta", "b = 0.25 * (1 - am + af) ** 2", "b = 0.25 * (1 + am - af) ** 2",
+      f"{DYN} -k chung_hulbert or spectral", "Newmark beta from the wrong alphas"),
+    M("velocity-update", "self.v.axpy(h * (1 - g), self.a)", "self.v.axpy(h * (1 - b), self.a)",
+      f"{DYN} -k spectral or second_order", "beta for gamma in the velocity update"),
+    M("shift", "return (1 - self.am) / ((1 - self.af) * self.beta * self.dt**2)",
+      "return (1 - self.af) / ((1 - self.am) * self.beta * self.dt**2)",
+      f"{DYN} -k spectral or second_order", "alpha_m and alpha_f swapped in the Jacobian shift "
+      "(Newton still converges, slower: caught only if results change)"),
+    M("inertia-g", "g.axpy(self.am, self.a)", "g.axpy(self.af, self.a)",
+      f"{DYN} -k inertia_in_the_forms", "alpha_f for alpha_m in the stage acceleration"),
+    M("estimate-constant", "eta = h * h * abs(b - 1.0 / 6.0) * err / self.adapt_tol",
+      "eta = 2.0 * h * h * abs(b - 1.0 / 6.0) * err / self.adapt_tol",
+      f"{DYN} -k local_error or next_step", "the error estimate's constant doubled"),
+    M("step-exponent", "0.9 * (max(eta, 1e-12)) ** (-1.0 / 3.0)",
+      "0.9 * (max(eta, 1e-12)) ** (-1.0 / 2.0)", f"{DYN} -k next_step",
+      "a first-order step-size exponent for a second-order scheme"),
+    M("reject-shrink", "self.dt = max(self.dt_min, h * grow)",
+      "self.dt = max(self.dt_min, h * 0.5)", f"{DYN} -k next_step",
+      "a rejected step halves instead of using the estimate"),
+    M("initial-acceleration", "self.b.scale(-1.0)", "self.b.scale(1.0)",
+      f"{DYN} -k second_order", "the consistent initial acceleration with the wrong sign"),
+    # -- loads, supports, joints (model) -------------------------------------------------------
+    M("gravity-sign", "return -self.material.rho * (A0 * ufl.dot(g, rc)",
+      "return self.material.rho * (A0 * ufl.dot(g, rc)", f"{DYN} {CLI} -k rigid_limit or "
+      "nearly_rigid",
+      "gravity pointing up"),
+    M("moment-angle", "theta = ufl.atan2(-ry[0], ry[1])", "theta = ufl.atan2(ry[0], ry[1])",
+      f"{STATICS} -k table3", "the section rotation of a moment with the wrong sign"),
+    M("clamp-slope", 'self.fix(bar, fraction, kinds=("r", "r_y"))',
+      'self.fix(bar, fraction, kinds=("r",))', f"{STATICS} -k table2",
+      "a clamp that leaves the section free (a pin)"),
+    M("slider-axis", 'components=(1 if direction == "x" else 0,)',
+      'components=(0 if direction == "x" else 1,)', f"{THERMAL} -k with_the_section",
+      "a slider fixing the axis it should move along"),
+    M("joint-gap-min", "return float(np.linalg.norm(p - p[first], axis=1).max())",
+      "return float(np.linalg.norm(p - p[first], axis=1).min())",
+      f"{STRUCT} -k joint_gap", "the joint gap reports the best joint, not the worst"),
+    M("force-on-master", "node = master.get((bar, fr), (bar, fr))", "node = (bar, fr)",
+      f"{STRUCT} -k two_bar_truss", "a force on a joined node applied to "
+      "a slave (its row is condensed away)"),
+    M("classical-midslope", "(y0[comp], 0.5), (y1[comp], 0.5)", "(y0[comp], 0.5), (y1[comp], 0.4)",
+      f"{STATICS} -k per_bar", "a classical bar's mid-node slope not the mean of its ends "
+      "(the constraint that makes r_y linear)"),
+    M("slope-degree", 'ry = basix.ufl.element("Lagrange", "interval", 2, shape=(2,))',
+      'ry = basix.ufl.element("Lagrange", "interval", 1, shape=(2,))', f"{STATICS} -k table2",
+      "the non-locking element with a linear slope field (it locks)"),
+    M("bars-share-vertices", "        offset += n + 1\n", "        offset += n\n",
+      f"{STRUCT} -k dof_counts or two_bar_truss", "consecutive bars share a mesh vertex"),
+    M("bar-point", "return np.asarray(self.p0) + fraction * (np.asarray(self.p1) - "
+      "np.asarray(self.p0))", "return np.asarray(self.p1) + fraction * (np.asarray(self.p0) - "
+      "np.asarray(self.p1))", f"{STRUCT} -k gmsh_file_round_trip or dof_counts or bad_geometry",
+      "a point at s/L measured from the wrong end"),
+    # -- rigid reference --------------------------------------------------------------------
+    M("rigid-bar-inertia", "self.J = self.m * self.L**2 / 12", "self.J = self.m * self.L**2 / 3",
+      f"{STRUCT} -k rigid_model or tends_to_rigid", "a bar's inertia about its end, not its "
+      "centre"),
+    M("rigid-mass", "n * c * c / 4", "n * c * c / 2", f"{STRUCT} -k rigid_model or tends_to_rigid",
+      "the horizontal kinetic term of the rigid array"),
+    M("rigid-dmass", "(self._s2 - self.n / 4)", "(self._s2 + self.n / 4)",
+      f"{STRUCT} -k rigid_model", "the derivative of the rigid mass inconsistent with it"),
+    M("rigid-acceleration", "k * (-c * w * w - s * al)", "k * (-c * w * w + s * al)",
+      f"{STRUCT} -k rigid_joint_rates", "a joint's horizontal acceleration "
+      "(chain rule sign)"),
+    M("smooth-step", "S = tau**3 * (10 - 15 * tau + 6 * tau * tau)",
+      "S = tau**3 * (10 - 15 * tau + 5 * tau * tau)", f"{STRUCT} -k prescribed",
+      "a quintic profile that does not end at 1"),
+    M("prescribed-kinematics", "al = (ddy / L + s * w * w) / c", "al = (ddy / L - s * w * w) / c",
+      f"{STRUCT} -k prescribed", "the prescribed slider's angular acceleration"),
+    M("drive-time", "self.p.set_constrained(self.x, self.t + h)",
+      "self.p.set_constrained(self.x, self.t)", f"{STRUCT} -k prescribed_slider",
+      "the prescribed motion set at the start of the step, not its end"),
+    # -- the run's rows and checks (simulation, scene) -----------------------------------------
+    M("series-columns", "row += [*r, *vel, *acc, th]", "row += [*r, *acc, *vel, th]",
+      f"{CLI} -k derivatives", "velocity and acceleration columns swapped"),
+    M("work-reference", "return float(np.sum(self.f * (r - self.r0)))",
+      "return float(np.sum(self.f * r))", f"{CLI} -k work_is",
+      "the work of the forces without the start position"),
+    M("thickness-column", "th = self.section.height * float(np.linalg.norm(",
+      "th = self.section.height * float(np.sum(", f"{CLI} -k nearly_rigid",
+      "the thickness from the sum, not the length, of r_y"),
+    M("scene-nu-range", '"nu": (0.0, 0.5, "[)"', '"nu": (0.0, 0.5, "[]"',
+      f"{CLI} -k material_ranges", "nu = 0.5 accepted (incompressible: lambda infinite)"),
+    M("scene-rho-dynamic", 'if sol["type"] == "dynamic" and mat["rho"] == 0:',
+      'if sol["type"] == "dynamic" and mat["rho"] < 0:', f"{CLI} -k material_ranges",
+      "a massless dynamic scene accepted (fails later inside UFL)"),
+    M("energy-balance-tol", "if abs(E - self.E0) > self.tol * self.scale:",
+      "if abs(E - self.E0) > self.tol * self.scale + 1.0:", "tests/test_faults.py -k energy",
+      "an absolute slack of 1 J in the energy check: a broken balance passes as complete"),
+    # -- output folders and exit codes (the user's data) ---------------------------------------
+    M("restart-velocity", 'for name, vec in zip("qva", (ga.q, ga.v, ga.a), strict=True):',
+      'for name, vec in zip("qa", (ga.q, ga.a), strict=True):', f"{CLI} -k checkpoint_restart",
+      "a restart that starts from rest (the checkpoint's velocities not read back)"),
+    M("restart-steps", 'ga.t, ga.steps = float(data["t"]), int(data["steps"])',
+      'ga.t, ga.steps = float(data["t"]), 0', f"{CLI} -k checkpoint_restart",
+      "a restarted run counts its steps from zero"),
+    M("joint-component", "rows[(int(g[0]), int(o[0]))] = [(master[(j, comp)], 1.0)]",
+      "rows[(int(g[0]), int(o[0]))] = [(master[(j, 1 - comp)], 1.0)]",
+      f"{STRUCT} -k two_bar_truss", "a pin joint ties x of one bar to y of the other"),
+    M("partition-axis", "axis = int(np.argmax(np.ptp(mid, axis=0)))",
+      "axis = int(np.argmin(np.ptp(mid, axis=0)))", f"{STRUCT} -k coordinate_partitioner",
+      "cells dealt out across the array's shortest extent (a cut through every SLE)"),
+    M("woodbury-sign", "        xa -= self.dx\n", "        xa += self.dx\n",
+      f"mpirun {STRUCT} -k substructure_lu", "the Woodbury correction of the substructuring "
+      "LU added instead of subtracted (2 ranks only)"),
+    M("protect-parents", "if d == cwd or d in cwd.parents:", "if d == cwd:",
+      "tests/test_faults.py -k dot or absolute",
+      "--overwrite may replace a parent of the current folder"),
+    M("bad-input-exit", 'return 2, f"ancf-ufl: error: {msg}"',
+      'return 1, f"ancf-ufl: error: {msg}"',
+      f"{CLI} -k scene_errors", "bad input reported as an internal error (exit 1)"),
+    M("protect-home", "if d == Path.home().resolve():", "if d == Path('/nonexistent'):",
+      "tests/test_faults.py -k home", "--overwrite may replace the home folder"),
+    M("diverged-exit", '"interrupted": 128 + _signum(summary)}.get(status, 3)',
+      '"interrupted": 128 + _signum(summary)}.get(status, 0)', f"{CLI} -k divergence",
+      "a diverged run exits 0"),
+    M("static-restore", "                m.q.x.array[:] = saved\n",
+      "                pass\n", f"{STATICS} -k min_increment",
+      "a failed load increment leaves its broken state as the last good one"),
+]
+
+#: Survivors that cannot change any result, with the reason (docs/testing.md lists them).
+EQUIVALENT = {
+    "second-moment-centroid": "every section of the package is symmetric about y = 0, so "
+    "moment(1) = 0 and I about y = 0 is the centroidal I; the mutation can change nothing",
+    "mass-coupling": "A1 = int y dA = 0 for every section (they are centred at y = 0): the "
+    "term it changes is zero",
+}
+
+
+def anchors(mutants, root):
+    """{id: file} for every mutation whose ``old`` occurs exactly once in root/ancf_ufl."""
+    files = sorted((root / "ancf_ufl").rglob("*.py"))
+    text = {f: f.read_text() for f in files}
+    where, stale = {}, []
+    for m in mutants:
+        hits = [(f, t.count(m.old)) for f, t in text.items() if m.old in t]
+        n = sum(c for _, c in hits)
+        if n != 1:
+            stale.append(f"{m.id}: 'old' found {n} times (must be exactly once)")
+        else:
+            where[m.id] = hits[0][0].relative_to(root)
+    return where, stale
+
+
+def copy_checkout(dest: Path):
+    """The checkout's sources (what git would track: no .git, caches or results)."""
+    shutil.copytree(ROOT, dest, ignore=shutil.ignore_patterns(
+        ".git", "__pycache__", ".pytest_cache", ".ruff_cache", "results", "*.bp", ".venv"))
+
+
+def run_tests(tree: Path, tests, timeout):
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONDONTWRITEBYTECODE="1")
+    env.pop("PYTHONPATH", None)
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"]
+    if tests[0] == "mpirun":
+        cmd = ["mpirun", "-n", "2", *cmd, "-m", "mpi"]
+        tests = tests[1:]
+    cmd += list(tests)
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True,
+                           timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "timeout", time.perf_counter() - t0, ""
+    tail = (p.stdout.strip().splitlines() or [""])[-1]
+    if p.returncode == 0:
+        return "passed", time.perf_counter() - t0, tail
+    if p.returncode == 1:
+        return "failed", time.perf_counter() - t0, tail
+    return f"error {p.returncode}", time.perf_counter() - t0, tail
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--list", action="store_true", help="print the mutations and exit")
+    ap.add_argument("--only", nargs="+", metavar="ID", help="run these mutations only")
+    ap.add_argument("-j", type=int, default=1, help="mutations run at a time (default 1)")
+    ap.add_argument("--timeout", type=float, default=600.0,
+                    help="seconds per mutation's tests (default 600; a timeout is caught)")
+    ap.add_argument("--target", type=float, default=0.9, help="required score (default 0.9)")
+    args = ap.parse_args(argv)
+    mutants = MUTANTS
+    if args.only:
+        unknown = set(args.only) - {m.id for m in MUTANTS}
+        if unknown:
+            print(f"mutants: unknown id(s) {', '.join(sorted(unknown))}; see --list",
+                  file=sys.stderr)
+            return 2
+        mutants = [m for m in MUTANTS if m.id in args.only]
+    where, stale = anchors(mutants, ROOT)
+    if args.list:
+        for m in mutants:
+            print(f"{m.id:24s} {str(where.get(m.id, '?')):28s} {m.why}")
+        print(f"{len(mutants)} mutations")
+    if stale:
+        print("mutants: the list is stale:\n  " + "\n  ".join(stale), file=sys.stderr)
+        return 2
+    if args.list:
+        return 0
+    with tempfile.TemporaryDirectory(prefix="ancf-mutants-") as tmp:
+        trees = []
+        for k in range(max(1, args.j)):
+            tree = Path(tmp) / f"tree{k}"
+            copy_checkout(tree)
+            trees.append(tree)
+        # the tests must pass before any mutation (else a "caught" means nothing)
+        selections = len({m.tests for m in mutants})
+        print(f"mutants: {len(mutants)} mutations; first their {selections} test selections "
+              "unmutated", flush=True)
+        for tests in dict.fromkeys(m.tests for m in mutants):
+            status, secs, tail = run_tests(trees[0], tests, args.timeout)
+            if status != "passed":
+                print(f"mutants: {' '.join(tests)} does not pass unmutated ({status}: {tail}); "
+                      "fix it first", file=sys.stderr)
+                return 2
+        free = list(trees)
+
+        def one(m):
+            tree = free.pop()
+            try:
+                path = tree / where[m.id]
+                original = path.read_text()
+                path.write_text(original.replace(m.old, m.new, 1))
+                try:
+                    status, secs, tail = run_tests(tree, m.tests, args.timeout)
+                finally:
+                    path.write_text(original)
+                return m, status, secs, tail
+            finally:
+                free.append(tree)
+
+        results = []
+        with ThreadPoolExecutor(max_workers=len(trees)) as pool:
+            for m, status, secs, _tail in pool.map(one, mutants):
+                caught = status != "passed"
+                mark = "caught  " if caught else "SURVIVED"
+                print(f"  {mark} {m.id:24s} {status:9s} {secs:6.1f} s  {where[m.id]}", flush=True)
+                results.append((m, caught, status))
+    survivors = [m for m, caught, _ in results if not caught]
+    equivalent = [m for m in survivors if m.id in EQUIVALENT]
+    counted = len(results) - len(equivalent)
+    caught = sum(1 for _, c, _ in results if c)
+    score = caught / counted if counted else 1.0
+    print(f"mutants: {caught} of {counted} caught ({100 * score:.1f} %), "
+          f"{len(equivalent)} equivalent left out, target {100 * args.target:.0f} %")
+    for m in survivors:
+        why = EQUIVALENT.get(m.id)
+        print(f"  survivor {m.id}: {m.why}" + (f" [equivalent: {why}]" if why else ""))
+    return 0 if score >= args.target else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
