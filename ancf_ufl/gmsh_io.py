@@ -26,11 +26,10 @@ import numpy as np
 from mpi4py import MPI
 
 from .bars import Bar
+from .errors import FrameworkError
 from .partition import coordinate_partitioner
 
-
-class FrameworkError(ValueError):
-    """A gmsh framework that breaks the tagging convention."""
+__all__ = ["FrameworkError", "build_gmsh_model", "model_from_gmsh", "write_framework"]
 
 
 def build_gmsh_model(bars, points: dict, name="framework"):
@@ -185,33 +184,3 @@ def model_from_gmsh(comm=MPI.COMM_WORLD, path=None, builder=None):
         raise FrameworkError("every cell must belong to a bar's physical curve")
     return bars, points, md.mesh, cell_bar
 
-
-def locate_points(bars, points: dict, nodes_of_bar, tol=1e-9):
-    """{name: [(bar, s/L), ...]}: the bars each named point lies on (see the convention).
-
-    ``nodes_of_bar(k)`` gives the node fractions of bar k; a point on a bar
-    must be at one of its nodes.
-    """
-    out = {}
-    for name, p in points.items():
-        p = np.asarray(p, dtype=float)
-        on = []
-        for k, bar in enumerate(bars):
-            t = bar.tangent
-            d = p - np.asarray(bar.p0)
-            s = float(d @ t) / bar.length
-            off = abs(float(d @ np.array([-t[1], t[0]])))
-            if off <= tol * bar.length and -tol <= s <= 1 + tol:
-                fr = nodes_of_bar(k)
-                m = int(np.argmin(np.abs(fr - s)))
-                if abs(fr[m] - s) > 1e-7:
-                    raise FrameworkError(
-                        f"point {name!r} lies on bar {k} ({bar.name}) at s/L={s:.6g}, "
-                        f"which is not a node (nodes at {', '.join(f'{f:g}' for f in fr)}); "
-                        "change the bar's element count")
-                on.append((k, float(fr[m])))
-        if not on:
-            raise FrameworkError(f"point {name!r} at {tuple(p)} lies on no bar; move it onto a "
-                                 "bar or remove its physical point")
-        out[name] = on
-    return out

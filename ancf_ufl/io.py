@@ -23,14 +23,3 @@ def write_json(path, data, comm=None) -> None:
         print(f"json: {path}")
     comm.barrier()
 
-
-def run_main(main):
-    """Run a demo's main(): bad input (ValueError: ModelError, FrameworkError, ...) is one
-    line on stderr and exit code 2, with no traceback and nothing written."""
-    import sys
-
-    try:
-        sys.exit(0 if main() is not None else 1)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)

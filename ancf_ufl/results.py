@@ -174,8 +174,7 @@ class Results:
             with vec.localForm() as vl:
                 vl.array[:len(arr)] = arr
             vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        ga.t, ga.steps = float(data["t"]), int(data["steps"])
-        ga.newton_iterations = int(data["newton"])
+        ga.restore(float(data["t"]), int(data["steps"]), int(data["newton"]))
         self.rows = [list(x) for x in data["rows"]] if data["rows"].size else []
         self.shapes = []
         if "shape_t" in data:

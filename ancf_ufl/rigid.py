@@ -143,16 +143,6 @@ class RigidSolution:
         return self.model.joint(name, *self.state(t))
 
 
-def smooth_step(t, T):
-    """Quintic rest-to-rest profile S(t/T) in [0, 1] and its first two time derivatives."""
-    tau = min(max(t / T, 0.0), 1.0)
-    S = tau**3 * (10 - 15 * tau + 6 * tau * tau)
-    inside = 0.0 < t / T < 1.0
-    dS = (30 * tau**2 * (1 - tau) ** 2) / T if inside else 0.0
-    ddS = (60 * tau * (1 - tau) * (1 - 2 * tau)) / T**2 if inside else 0.0
-    return S, dS, ddS
-
-
 def prescribed_kinematics(rigid: RigidScissorArray, y_a1):
     """Rigid joint motion for a prescribed slider height y_a1(t) -> (y, y', y'')."""
 

@@ -74,7 +74,7 @@ class Simulation:
             else:
                 m.pin(0, 0.0)
         elif kind == "scissor_array":
-            from .rigid import smooth_step
+            from .drives import slider_ramp
             from .structures import ScissorArray
 
             kw.pop("element")
@@ -90,13 +90,7 @@ class Simulation:
                                      f"geometry.theta0 = {geo['theta0']:g}")
                 y0 = geo["length"] * math.sin(math.radians(geo["theta0"]))
                 y1 = geo["length"] * math.sin(math.radians(dr["theta_end"]))
-                T = dr["duration"]
-
-                def y_a1(t):
-                    S, dS, ddS = smooth_step(t, T)
-                    return y0 + (y1 - y0) * S, (y1 - y0) * dS, (y1 - y0) * ddS
-
-                a.drive_prescribed(y_a1)
+                a.drive_prescribed(slider_ramp(y0, y1, dr["duration"]))
         elif kind == "framework":
             self._framework(scene, kw, nel)
         self.points = scene["output"]["points"] or self._default_points()
@@ -108,7 +102,8 @@ class Simulation:
     def _framework(self, scene, kw, nel):
         from pathlib import Path
 
-        from .gmsh_io import FrameworkError, locate_points, model_from_gmsh
+        from .errors import FrameworkError
+        from .framework import Framework
 
         f = Path(scene["geometry"]["file"])
         if not f.is_absolute() and scene.path is not None:
@@ -116,12 +111,12 @@ class Simulation:
         if not f.is_file():
             raise SceneError(f"geometry.file = {scene['geometry']['file']!r}: file {f} not found")
         try:
-            bars, points, mesh, cell_bar = model_from_gmsh(self.comm, path=f)
+            fw = Framework.from_gmsh(self.comm, path=f, element=kw.pop("element"))
         except FrameworkError as e:
             raise SceneError(f"geometry.file: {e}") from None
-        self.model = m = BeamModel(bars, mesh=mesh, cell_bar=cell_bar, **kw)
-        located = locate_points(bars, points, lambda k: m.bar_element[k].node_fractions(
-            bars[k].elements))
+        bars = fw.bars
+        self.model = m = BeamModel(bars, framework=fw, **kw)
+        located = fw.locate()
         for name, nodes in located.items():
             if len(nodes) >= 2:
                 m.join(nodes, name)
@@ -195,7 +190,7 @@ class Simulation:
             vel = m.value(b, fr, "r", v) if v is not None else (0.0, 0.0)
             acc = m.value(b, fr, "r", a) if a is not None else (0.0, 0.0)
             try:
-                th = self.section.height * float(np.linalg.norm(m.value(b, fr, "r_y", q)))
+                th = m.thickness(b, fr, q)
             except ModelError:
                 th = float("nan")  # r_y is no nodal coordinate there (classical midpoint)
             row += [*r, *vel, *acc, th]
@@ -269,28 +264,20 @@ class Simulation:
         drives (their work is not computed), thermal strain (its energy is not
         mechanical) and moments (their work is not computed)."""
         m = self.model
-        if m._prescribed or getattr(m, "thermal_strain", None) is not None or m._moments:
+        if m._prescribed or m.thermal_strain is not None or m._moments:
             return None
         return EnergyBalance(m, tol)
 
     def _run_dynamic(self, results, sol, progress, checkpoint_every, restart, stop,
                      after_setup):
-        from .solvers.dynamic import (
-            INTERRUPTED,
-            BeamProblem,
-            ConvergenceError,
-            GeneralizedAlpha,
-            march,
-            real_option,
-        )
+        from .solvers.driver import dynamic_run
+        from .solvers.dynamic import real_option
+        from .solvers.march import INTERRUPTED, march
+        from .solvers.static import ConvergenceError
 
         m = self.model
-        problem = BeamProblem(m)
-        ga = GeneralizedAlpha(problem, dt=sol["dt"], rho_inf=sol["rho_inf"])
-        q0 = m.create_vector()
-        m.get_state(q0)
-        ga.set_initial_state(q0)
-        q0.destroy()
+        ga = dynamic_run(m, sol["dt"], sol["rho_inf"])
+        problem = ga.p
         energy_tol = real_option("energy_tol", sol["energy_tol"])
         balance = self._balance(energy_tol)
         if after_setup is not None:

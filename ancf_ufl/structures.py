@@ -33,10 +33,13 @@ from mpi4py import MPI
 
 from .bars import Bar
 from .energy import TABLE4, Material
-from .gmsh_io import build_gmsh_model, locate_points, model_from_gmsh
-from .model import BeamModel, ModelError
+from .errors import ModelError
+from .framework import Framework
+from .gmsh_io import build_gmsh_model
+from .model import BeamModel
 from .sections import HollowSection, Section
-from .solvers.dynamic import BeamProblem, GeneralizedAlpha, march
+from .solvers.driver import dynamic_run
+from .solvers.march import march
 
 PAPER_SECTION = HollowSection(b=0.01, h=0.01, t=0.0004)
 
@@ -73,25 +76,24 @@ class ScissorArray:
         self.comm = comm
         bars, points = self.geometry(elements_per_bar)
         if mesh_file is None:
-            bars, points, mesh, cell_bar = model_from_gmsh(
-                comm, builder=lambda: build_gmsh_model(bars, points, "scissor_array"))
+            fw = Framework.from_gmsh(comm, builder=lambda: build_gmsh_model(bars, points,
+                                                                            "scissor_array"),
+                                     element=element)
         else:
-            want = points
-            bars, points, mesh, cell_bar = model_from_gmsh(comm, path=mesh_file)
+            fw = Framework.from_gmsh(comm, path=mesh_file, element=element)
             scale = self.length
-            bad = [k for k in want if k not in points
-                   or np.linalg.norm(np.subtract(points[k], want[k])) > 1e-9 * scale]
+            bad = [k for k in points if k not in fw.points
+                   or np.linalg.norm(np.subtract(fw.points[k], points[k])) > 1e-9 * scale]
             if bad:
                 raise ModelError(
                     f"mesh_file={mesh_file}: its points {', '.join(bad)} are not those of an "
                     f"array with n={self.n}, length={self.length:g}, theta0={self.theta0_deg:g}; "
                     "pass the parameters the file was made with (see meshes/README.md)")
-        self.model = BeamModel(bars, element, material, self.section, poisson=poisson,
+        self.model = BeamModel(fw.bars, element, material, self.section, poisson=poisson,
                                quadrature_degree=quadrature_degree, section_points=section_points,
-                               gravity=gravity, comm=comm, mesh=mesh, cell_bar=cell_bar)
-        el = self.model.element
-        self.nodes = locate_points(bars, points, lambda k: el.node_fractions(bars[k].elements))
-        self.points = points
+                               gravity=gravity, comm=comm, framework=fw)
+        self.nodes = fw.locate()
+        self.points = fw.points
         for name, nodes in self.nodes.items():
             if len(nodes) >= 2:
                 self.model.join(nodes, name)
@@ -165,13 +167,8 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
         _number("theta_final", theta_final, -math.pi / 2, array.theta0,
                 f"final deploy angle in rad, below theta0 = {array.theta0:.4g}")
     model = array.model
-    problem = BeamProblem(model)
-    ga = GeneralizedAlpha(problem, dt=dt, rho_inf=rho_inf)
-    q0 = model.create_vector()
-    with q0.localForm() as ql:  # from the reference configuration, whatever model.q holds
-        ql.array[:model.n_owned] = model.q0.x.array[:model.n_owned]
-    ga.set_initial_state(q0)
-    q0.destroy()
+    # from the reference configuration, whatever model.q holds
+    ga = dynamic_run(model, dt, rho_inf, start=model.q0)
     if output_times is None:
         output_times = np.arange(0.0, t_end + 0.5 * dt, 0.01)
     outs = sorted(float(t) for t in output_times)

@@ -24,7 +24,7 @@ coordinate of the section (the section's Gauss points). ``mean`` and
 Usage::
 
     th = model.add_thermal_strain(alpha=1.2e-5, gradient=lambda t: 500.0 * min(t / 0.1, 1))
-    # ... then compile/solve as usual; BeamProblem passes t to th.update(t)
+    # ... then compile/solve as usual; BeamModel.set_time(t) calls th.update(t)
 
 A user coupling form (e.g. a solar flux boundary term in a heat equation)
 produces a Function for ``mean``/``gradient``; nothing else changes. See
@@ -38,14 +38,14 @@ import math
 import numpy as np
 import ufl
 
+from .errors import ModelError
+
 
 class ThermalStrain:
     """alpha (mean + y gradient) as a Green-Lagrange strain; axial, optionally transverse."""
 
-    def __init__(self, model, alpha, mean=0.0, gradient=0.0, transverse=False):
+    def __init__(self, mesh, alpha, mean=0.0, gradient=0.0, transverse=False):
         import dolfinx.fem as fem
-
-        from .model import ModelError
 
         try:
             alpha = float(alpha)
@@ -60,13 +60,13 @@ class ThermalStrain:
         self.fields = {}
         for name, v in (("mean", mean), ("gradient", gradient)):
             if callable(v) and not isinstance(v, (ufl.core.expr.Expr, fem.Function)):
-                c = fem.Constant(model.mesh, float(v(0.0)))
+                c = fem.Constant(mesh, float(v(0.0)))
                 self._timed.append((c, v))
                 self.fields[name] = c
             elif isinstance(v, (int, float, np.floating)):
                 if not math.isfinite(float(v)):
                     raise ModelError(f"thermal {name}={v!r}: must be finite (K, K/m)")
-                self.fields[name] = fem.Constant(model.mesh, float(v))
+                self.fields[name] = fem.Constant(mesh, float(v))
             else:
                 self.fields[name] = v  # UFL expression or Function on the bar mesh
 

@@ -63,15 +63,14 @@ def pendulum_run(nel=4, dt=1e-3, rho_inf=0.9, element="nonlocking", lag=False, t
     """The flexible pendulum of §6.2 (Table 1 bar, pinned, released horizontally under
     gravity); tip positions at ``times``."""
     from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
-    from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
+    from ancf_ufl.solvers import dynamic_run
 
     set_lag(lag)
     t0 = time.perf_counter()
     model = BeamModel([Bar((0.0, 0.0), (1.0, 0.0), nel)], element, TABLE1,
                       RectangularSection(b=0.02, h=0.02), gravity=(0.0, -9.81))
     model.pin(0, 0.0)
-    ga = GeneralizedAlpha(BeamProblem(model), dt=dt, rho_inf=rho_inf)
-    ga.set_initial_state(model.q0.x.petsc_vec)
+    ga = dynamic_run(model, dt, rho_inf, start=model.q0)
     tip = []
 
     def observe(t, q, v, a):

@@ -26,9 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import mpirun_json, save, table  # noqa: E402
 
 PARTS = {
-    "residual assembly (stage, MPC back-substitution, C^T f)": ("model.py",
+    "residual assembly (stage, MPC back-substitution, C^T f)": ("constraints.py",
                                                                 "assemble_stage_residual"),
-    "Jacobian assembly (C^T K C)": ("model.py", "assemble_tangent"),
+    "Jacobian assembly (C^T K C)": ("constraints.py", "assemble_tangent"),
     "SNES solve, all": ("dynamic.py", "step"),
 }
 
@@ -61,9 +61,10 @@ def profile(n, steps):
 
 PHASES = {  # label: (module, class, method), timed by wrapping
     "residual callback (all)": ("ancf_ufl.solvers.dynamic", "GeneralizedAlpha", "_F"),
-    "of which: residual assembly (C^T f)": ("ancf_ufl.model", "BeamModel",
+    "of which: residual assembly (C^T f)": ("ancf_ufl.constraints", "ConstrainedSystem",
                                             "assemble_stage_residual"),
-    "Jacobian assembly (C^T K C)": ("ancf_ufl.model", "BeamModel", "assemble_tangent"),
+    "Jacobian assembly (C^T K C)": ("ancf_ufl.constraints", "ConstrainedSystem",
+                                    "assemble_tangent"),
     "substructuring LU set-up (2 ranks)": ("ancf_ufl.solvers.substructure", "SubstructureLU",
                                            "setup_matrix"),
 }
@@ -148,7 +149,7 @@ def phases(n, steps):
 def _jacobian_at_rest(n):
     """The integrator of a force-driven n-SLE array (2 elements per bar, dt = 1e-3) with
     its Jacobian assembled at rest: (integrator, state x, two work vectors F, y)."""
-    from ancf_ufl.solvers.dynamic import BeamProblem, GeneralizedAlpha
+    from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
     from ancf_ufl.structures import ScissorArray
 
     arr = ScissorArray(n=n, elements_per_bar=2)
@@ -210,7 +211,7 @@ def solve_and_residual_paths(n=100, calls=1000, reps=3):
     """One rank, alternately on the same state (each after a residual, as in Newton's
     iterations): an LU solve of the generalized-alpha Jacobian with PETSc's I-node
     triangular solve and with the plain one (the default, solvers/static.py
-    plain_lu_solve); and the residual callback through BeamModel.assemble_stage_residual
+    plain_lu_solve); and the residual callback through ConstrainedSystem.assemble_stage_residual
     (the default) and through a stage vector and assemble_residual (the other path;
     both zero b once and call dolfinx_mpc's C++ assembly).
     us per call, the fastest of ``reps`` rounds."""

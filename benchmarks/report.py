@@ -348,8 +348,9 @@ def main():
                  f"{paths['LU solve, plain (default)']:.0f} us against "
                  f"{paths['LU solve, I-node']:.0f} with I-nodes; the factors of the "
                  "substructuring LU on 2 ranks and the static solver's LU use it too.")
-        L.append("- The residual callback in one call (`BeamModel.assemble_stage_residual`: "
-                 "the stage written into the vector behind the forms' function): "
+        L.append("- The residual callback in one call "
+                 "(`ConstrainedSystem.assemble_stage_residual`: the stage written into the "
+                 "vector behind the forms' function): "
                  f"{paths['residual, one call (default)']:.0f} us per evaluation against "
                  f"{paths['residual, via assemble_residual']:.0f} through a stage vector and "
                  "`assemble_residual` (100 SLEs, 1 rank); both zero b once and call "

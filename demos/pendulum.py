@@ -22,8 +22,8 @@ import time
 import numpy as np
 
 from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection
-from ancf_ufl.io import run_main, write_json
-from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
+from ancf_ufl.io import write_json
+from ancf_ufl.solvers import dynamic_run
 
 SEC = RectangularSection(b=0.02, h=0.02)
 
@@ -34,9 +34,8 @@ def pendulum(element="nonlocking", elements=4, dt=1e-3, rho_inf=1.0, t_end=2.0, 
     model = BeamModel([Bar((0.0, 0.0), (1.0, 0.0), elements)], element, material, SEC,
                       gravity=(0.0, -9.81))
     model.pin(0, 0.0)
-    problem = BeamProblem(model)
-    ga = GeneralizedAlpha(problem, dt=dt, rho_inf=rho_inf)
-    ga.set_initial_state(model.q0.x.petsc_vec)
+    ga = dynamic_run(model, dt, rho_inf, start=model.q0)
+    problem = ga.p
     n_out = int(round(t_end / output_dt))
     times = [k * output_dt for k in range(n_out + 1)]
     shape_times = sorted(set(shapes_at))
@@ -135,4 +134,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    from _common import run_main  # demos/_common.py, beside this script
+
     run_main(main)

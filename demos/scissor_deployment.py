@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from ancf_ufl.io import run_main, write_json
+from ancf_ufl.io import write_json
 from ancf_ufl.model import ModelError
 from ancf_ufl.rigid import RigidScissorArray
 from ancf_ufl.structures import ScissorArray, deploy
@@ -172,4 +172,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    from _common import run_main  # demos/_common.py, beside this script
+
     run_main(main)

@@ -28,8 +28,9 @@ import time
 
 import numpy as np
 
-from ancf_ufl.io import run_main, write_json
-from ancf_ufl.rigid import RigidScissorArray, prescribed_kinematics, smooth_step
+from ancf_ufl.drives import slider_ramp
+from ancf_ufl.io import write_json
+from ancf_ufl.rigid import RigidScissorArray, prescribed_kinematics
 from ancf_ufl.structures import ScissorArray, deploy
 
 
@@ -38,11 +39,7 @@ def run(duration=50.0, dt=5e-3, elements_per_bar=1, theta0=80.0, theta_final=10.
     t0 = time.perf_counter()
     array = ScissorArray(n=3, length=length, theta0=theta0, elements_per_bar=elements_per_bar)
     y0, y1 = length * math.sin(math.radians(theta0)), length * math.sin(math.radians(theta_final))
-
-    def y_a1(t):
-        S, dS, ddS = smooth_step(t, duration)
-        return y0 + (y1 - y0) * S, (y1 - y0) * dS, (y1 - y0) * ddS
-
+    y_a1 = slider_ramp(y0, y1, duration)
     array.drive_prescribed(y_a1)
     t_end = duration if t_end is None else t_end
     res = deploy(array, dt=dt, rho_inf=rho_inf, t_end=t_end, points=("a4",),
@@ -107,4 +104,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    from _common import run_main  # demos/_common.py, beside this script
+
     run_main(main)

@@ -31,8 +31,8 @@ import time
 import numpy as np
 
 from ancf_ufl import TABLE4, Bar, BeamModel
-from ancf_ufl.io import run_main, write_json
-from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
+from ancf_ufl.io import write_json
+from ancf_ufl.solvers import dynamic_run
 from ancf_ufl.structures import PAPER_SECTION
 
 ALPHA = 1.2e-5  # 1/K, steel
@@ -60,10 +60,7 @@ def response(tau, g0=1000.0, elements=4, periods=5.0, steps_per_period=100, rho_
         # the step: the full gradient from the first step on (g(0) = 0, so the bar starts
         # at rest with a0 = 0 and does not feel an infinite initial acceleration)
         m.add_thermal_strain(ALPHA, gradient=lambda t: g0 * min(t / dt, 1.0))
-    ga = GeneralizedAlpha(BeamProblem(m), dt=dt, rho_inf=rho_inf)
-    q0 = m.create_vector()
-    m.get_state(q0)
-    ga.set_initial_state(q0)
+    ga = dynamic_run(m, dt, rho_inf)
     hist = []
     ga.run(periods * T1, lambda t, q, v, a: hist.append((t, *m.value(0, 1.0, "r", q))))
     return np.array(hist), ga
@@ -126,4 +123,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    from _common import run_main  # demos/_common.py, beside this script
+
     run_main(main)

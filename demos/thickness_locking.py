@@ -32,7 +32,7 @@ import numpy as np
 
 from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection, StaticSolver
 from ancf_ufl import analytic as an
-from ancf_ufl.io import run_main, write_json
+from ancf_ufl.io import write_json
 
 L, H, M = 1.0, 0.02, 2.0
 SEC = RectangularSection(b=0.02, h=H)
@@ -124,4 +124,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    from _common import run_main  # demos/_common.py, beside this script
+
     run_main(main)

@@ -1,11 +1,11 @@
 """The envelope of validity (docs/stability.md): a test per row of the table.
 
-scripts/stability_table.py runs the same cases (ancf_ufl.envelope) over the full grid.
+scripts/stability_table.py runs the same cases (scripts/envelope.py) over the full grid.
 """
 
 import pytest
 
-from ancf_ufl import envelope as ev
+from scripts import envelope as ev
 
 
 @pytest.mark.parametrize("h", [1e-1, 1e-2, 1e-3, 1e-4])

@@ -7,8 +7,10 @@ import pytest
 from mpi4py import MPI
 
 from ancf_ufl import Bar, BeamModel, Material, ModelError
-from ancf_ufl.gmsh_io import FrameworkError, locate_points, model_from_gmsh, write_framework
-from ancf_ufl.rigid import RigidScissorArray, prescribed_kinematics, smooth_step
+from ancf_ufl.drives import smooth_step
+from ancf_ufl.framework import locate_points
+from ancf_ufl.gmsh_io import FrameworkError, model_from_gmsh, write_framework
+from ancf_ufl.rigid import RigidScissorArray, prescribed_kinematics
 from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
 from ancf_ufl.structures import PAPER_SECTION, ScissorArray, deploy
 

@@ -16,7 +16,7 @@ The Jacobian is shift M + K(q_{n+1-alpha_f}), shift = (1-alpha_m)/((1-alpha_f) b
 ``ufl.derivative``. For beam models the inertia is inside the forms: the stage
 acceleration is shift q_alpha + g with g fixed within a step, so the residual form
 integrates f_int + M (shift q + g) in one pass and the tangent is K + shift M
-(``BeamModel.dynamic_forms``); no mass-matrix product or matrix sum per iteration.
+(``Forms.dynamic``); no mass-matrix product or matrix sum per iteration.
 PETSc's alpha2 TS integrates the same scheme; this loop is written out so that the
 initial acceleration is the consistent one (M a_0 = f_ext(0) - f_int(q_0)), the output
 times are exact, and constraints (Dirichlet rows, multipoint constraints) enter in one
@@ -42,11 +42,15 @@ import time
 
 from petsc4py import PETSc
 
+from .march import INTERRUPTED, march
+from .problem import InertiaProblem, Problem
 from .static import ConvergenceError, create_snes, factorise_with_plain_solve, set_default_options
 from .static import real_option as static_real_option
 
+__all__ = ["INTERRUPTED", "ConvergenceError", "GeneralizedAlpha", "chung_hulbert", "march",
+           "real_option", "time_setting"]
+
 PREFIX = "ancf_dyn_"
-INTERRUPTED = "interrupted"  # the reason that ends march() without a last row
 LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
 DEFAULTS = {
     "snes_type": "newtonls",
@@ -95,27 +99,34 @@ def chung_hulbert(rho_inf: float):
 
 
 class GeneralizedAlpha:
-    """Generalized-alpha integrator for a problem with the interface of :class:`BeamProblem`.
+    """Generalized-alpha integrator of a :class:`~ancf_ufl.solvers.problem.Problem`.
 
-    ``problem`` provides: ``comm``, ``mass`` (PETSc Mat, rows and columns of
-    constrained DOFs zero), optionally ``inertia_in_forms`` with ``set_inertia(c, g)``
-    (its residual then includes M (c q + g) and its tangent c M: no product with
-    ``mass`` per residual), ``has_drives`` and ``set_drive_rates(v, a, t, h)``
-    (prescribed motions' velocity and acceleration), ``residual(q, t, b)``
-    (f_int - f_ext into b, constrained rows untouched), ``tangent(q, t, A)`` (K into A,
-    identity on constrained rows), ``constrain(x, t, b)`` (b = x - g(t) on constrained
-    rows), ``set_constrained(x, t)``, optionally ``set_dirichlet(x, t)`` (the
-    prescribed values only, for the Newton iterate) and ``create_vector()``.
+    Parameters
+    ----------
+    problem : Problem
+        The equations of motion in reduced vectors. An
+        :class:`~ancf_ufl.solvers.problem.InertiaProblem` (e.g.
+        :class:`~ancf_ufl.solvers.problem.BeamProblem`) has the inertia inside its
+        forms, prescribed motions and its own completion of rate vectors; any other
+        problem gives its mass matrix and the residual adds M a.
+    dt : float
+        The (first) time step, s.
+    rho_inf : float, optional
+        Spectral radius at infinity in [0, 1]; default the option ``-<prefix>rho_inf``,
+        else 0.9 (:func:`time_setting`).
+    prefix : str
+        Options prefix of the SNES and of the ``-<prefix>*`` settings.
     """
 
-    def __init__(self, problem, dt: float, rho_inf: float | None = None, prefix=PREFIX):
+    def __init__(self, problem: Problem, dt: float, rho_inf: float | None = None,
+                 prefix=PREFIX):
         self.p = problem
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r}: must be a number > 0 (s), e.g. dt = 1e-3")
         self.dt = float(dt)
         opts = PETSc.Options()
         if rho_inf is None:
-            rho_inf = real_option("rho_inf", 0.9, prefix)
+            rho_inf = time_setting("rho_inf", None, 0.9, prefix)
         self.rho_inf = rho_inf
         self.am, self.af, self.gamma, self.beta = chung_hulbert(rho_inf)
         user_pc = opts.hasName(prefix + "pc_type")
@@ -128,16 +139,16 @@ class GeneralizedAlpha:
         self.b = p.create_vector()
         self.x = p.create_vector()
         self.J = p.create_matrix()
-        # BeamProblem assembles the inertia inside its residual and tangent (set_inertia
-        # per step); other problems give M, and the residual adds M a
-        self._forms = bool(getattr(p, "inertia_in_forms", False))
-        # the residual at the stage a x + c q_n in one call, where the problem has it
-        self._stage_residual = getattr(p, "stage_residual", None) if self._forms else None
-        self._drives = bool(getattr(p, "has_drives", False))
+        # an InertiaProblem assembles the inertia inside its residual and tangent
+        # (set_inertia per step) and forms the stage residual a x + c q_n in one call;
+        # other problems give M, and the residual adds M a
+        self._forms = isinstance(p, InertiaProblem)
+        self._stage_residual = p.stage_residual if self._forms else None
+        self._drives = self._forms and bool(p.has_drives)
         self.g = p.create_vector() if self._forms else None
         # the Newton iterate needs its prescribed values only: the residual completes its
         # slaves itself (no exchange here); the converged state is completed after
-        self._set_iterate = getattr(p, "set_dirichlet", p.set_constrained)
+        self._set_iterate = p.set_dirichlet if self._forms else p.set_constrained
         self.snes = create_snes(p.comm, prefix, self, self.b, self.J)
         # adaptive steps (run() and march()): -ancf_dyn_adapt_tol = allowed local error (m)
         self.adapt_tol = real_option("adapt_tol", None, prefix)
@@ -220,9 +231,13 @@ class GeneralizedAlpha:
         self.b.axpy(1.0, self.a)  # rows of the drives: a0 = the prescribed acceleration
         ksp.solve(self.b, self.a)
         ksp.destroy()
-        if hasattr(self.p, "complete"):
+        if self._forms:
             self.p.complete(self.a)
             self.p.complete(self.v)
+
+    def restore(self, t: float, steps: int, newton_iterations: int):
+        """The time and counters of a state written into q, v, a from a checkpoint."""
+        self.t, self.steps, self.newton_iterations = float(t), int(steps), int(newton_iterations)
 
     # -- one step ----------------------------------------------------------
     def _stage(self, x):
@@ -347,6 +362,21 @@ class GeneralizedAlpha:
             self.dt = min(self.dt_max, max(self.dt_min, h * grow))
         return True
 
+    def step_towards(self, target: float, tol: float) -> bool:
+        """One adaptive step that does not pass ``target``: a step that would reach it
+        within ``tol`` is shortened to land on it exactly (the step size then returns to
+        what the error estimate proposed). False if the step was rejected."""
+        proposed = self.dt
+        clipped = self.t + proposed > target - tol
+        if clipped:
+            self.dt = target - self.t
+        if not self.step():
+            return False
+        if clipped:
+            self.dt = max(self.dt, min(proposed, self.dt_max))
+            self.t = target  # exactly, not up to round-off
+        return True
+
     def run(self, t_end: float, observe=None, output_times=None):
         """Step to t_end; observe(t, q, v, a) at each output time (default every step).
 
@@ -368,202 +398,3 @@ class GeneralizedAlpha:
             raise self.last_error
         return self
 
-
-def march(ga, t_end, output_times, record, after_step=None):
-    """Steps of ``ga`` from its time to t_end; returns why it stopped.
-
-    ``record(t, q, v, a)`` runs at every output time at or after the start
-    (fixed steps: the first step at or past it; adaptive steps land on it),
-    ``after_step(ga)`` after every accepted step: a non-empty string it
-    returns stops the run (the state is recorded once more, except for
-    :data:`INTERRUPTED`: an interrupted run continues later on the same output
-    times). A failed step
-    stops with "diverged: ..." (the exception in ``ga.last_error``) and the
-    last good state in ``ga``. Returns "t_end", the after_step reason or the
-    divergence.
-    """
-    outs = sorted(float(t) for t in output_times)
-    eps = 1e-6 * ga.dt  # accumulated round-off of t over many steps
-    k = [0]
-    while k[0] < len(outs) and outs[k[0]] < ga.t - eps:
-        k[0] += 1
-    last = [None]
-
-    def due():
-        """Record the state once if output times are due (several due at one step, when
-        they are closer than dt, give one row)."""
-        if k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
-            record(ga.t, ga.q, ga.v, ga.a)
-            last[0] = ga.t
-            while k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
-                k[0] += 1
-
-    def steps():
-        if not ga.adapt_tol:
-            for _ in range(int(round((t_end - ga.t) / ga.dt))):
-                ga.step()
-                yield
-            return
-        tol_t = 1e-12 * max(1.0, abs(t_end))
-        while ga.t < t_end - tol_t:
-            target = t_end if k[0] >= len(outs) else min(t_end, outs[k[0]])
-            proposed = ga.dt
-            clipped = ga.t + proposed > target - tol_t
-            if clipped:
-                ga.dt = target - ga.t
-            if not ga.step():
-                continue
-            if clipped:
-                ga.dt = max(ga.dt, min(proposed, ga.dt_max))
-                ga.t = target  # exactly, not up to round-off
-            yield
-
-    try:
-        due()
-        for _ in steps():
-            due()
-            reason = after_step(ga) if after_step is not None else None
-            if reason:
-                if reason != INTERRUPTED and (last[0] is None or last[0] < ga.t):
-                    record(ga.t, ga.q, ga.v, ga.a)
-                return reason
-    except ConvergenceError as e:
-        ga.last_error = e
-        return f"diverged: {e}"
-    return "t_end"
-
-
-class BeamProblem:
-    """Adapter: a compiled BeamModel as the problem of :class:`GeneralizedAlpha`.
-
-    ``load(t)`` scales the point forces, line loads and moments (default 1);
-    gravity is constant; prescribed motions (``model.prescribe``) set the
-    Dirichlet values at each time. With pin joints every vector and matrix is
-    the condensed one of dolfinx_mpc (Eq. 36). Forms were compiled once by
-    ``model.compile()``; nothing here builds forms inside the time loop.
-    """
-
-    def __init__(self, model, load=None):
-        import dolfinx.fem as fem
-        import dolfinx.fem.petsc as fem_petsc
-
-        self._fp = fem_petsc
-        model.compile()
-        self.model = model
-        self.comm = model.comm
-        self.load = load or (lambda t: 1.0)
-        self.has_drives = model.has_drives
-        # the inertia inside the residual and tangent forms (model.dynamic_forms): the
-        # integrator sets the stage acceleration c q + g once per step (set_inertia)
-        self.inertia_in_forms = True
-        self._c, self._g, self._residual, self._tangent = model.dynamic_forms()
-        self._vfull = fem.Function(model.V)
-
-    @property
-    def mass_full(self):
-        """The unconstrained mass matrix M (Eq. 25), for the kinetic energy only: built on
-        first use (a run without energy output needs it once, at its end)."""
-        if not hasattr(self, "_mass_full"):
-            self._mass_full = self.model.mass_matrix()
-            self._tmp = self._mass_full.createVecLeft()
-        return self._mass_full
-
-    @property
-    def mass(self):
-        """The condensed mass C^T M C, constrained rows and columns zero (built on first
-        use: the time loop has the inertia in its forms)."""
-        if not hasattr(self, "_mass"):
-            self._mass = self.model.assemble_matrix(self.model.mass, diag=0.0)
-        return self._mass
-
-    def create_vector(self):
-        return self.model.create_vector()
-
-    def create_matrix(self):
-        return self.model.create_matrix()
-
-    def mass_with_identity(self):
-        if not hasattr(self, "_mass_id"):
-            self._mass_id = self.model.assemble_matrix(self.model.mass, diag=1.0)
-        return self._mass_id
-
-    def residual(self, x, t, b):
-        """f_int - f_ext + M (c x + g) (condensed) at x."""
-        self.model.load_factor.value = float(self.load(t))
-        self.model.set_time(t)
-        self.model.assemble_residual(x, b, self._residual)
-
-    def stage_residual(self, a, x, c, y, t, b):
-        """The residual at the stage q = a x + c y (time t), Dirichlet rows as assembled
-        (the integrator's constrain() overwrites them): BeamModel.assemble_stage_residual."""
-        self.model.load_factor.value = float(self.load(t))
-        self.model.set_time(t)
-        self.model.assemble_stage_residual(a, x, c, y, b, self._residual)
-
-    def tangent(self, x, t, A):
-        """K(x) + c M (condensed)."""
-        self.model.load_factor.value = float(self.load(t))
-        self.model.set_time(t)
-        self.model.assemble_tangent(x, A, self._tangent)
-
-    def constrain(self, x, t, b):
-        self.model.update_drives(t)
-        self._fp.set_bc(b, self.model.bcs, x, -1.0)
-
-    def set_constrained(self, x, t):
-        """Dirichlet values at t and slaves from masters."""
-        self.model.enforce(x, t)
-
-    def set_dirichlet(self, x, t):
-        """Dirichlet values at t only (slaves and ghosts as they are): enough for the
-        Newton iterate, whose residual back-substitutes the slaves itself."""
-        self.model.update_drives(t)
-        self._fp.set_bc(x, self.model.bcs)
-        x.stateIncrease()  # on every rank, written on some
-
-    def complete(self, y):
-        """Slaves of a rate vector (v, a) from its masters and, for affine rows, from its
-        own entries at the fixed DOFs (the drives' velocities or accelerations)."""
-        self.model.enforce(y, values=False)
-
-    def set_inertia(self, c, g):
-        """The residual's inertia is M (c q + g) and the tangent's c M from now on (g: a
-        reduced vector; its slaves and fixed entries follow from it)."""
-        self._c.value = float(c)
-        self.model.to_function(g, self._g)
-
-    def set_drive_rates(self, v, a, t, h):
-        """Velocity (into v, unless None) and acceleration (into a) of the prescribed
-        motions at t (differences with step h)."""
-        rates = self.model.drive_rates(t, h)
-        for vec, k in ((v, 1), (a, 2)):
-            if vec is None:
-                continue
-            with vec.localForm() as vl:
-                for r in rates:
-                    vl.array[r[0]] = r[k]
-            vec.stateIncrease()
-
-    def zero_constrained(self, b):
-        self._fp.set_bc(b, self.model.bcs, alpha=0.0)
-
-    # -- energies (for balances) ------------------------------------------------
-    def energies(self, q, v):
-        """(kinetic, strain, gravitational potential) of the state q, v (complete vectors)."""
-        import dolfinx.fem as fem
-        from mpi4py import MPI
-
-        m = self.model
-        n = m.n_owned
-        with v.localForm() as vl:
-            self._vfull.x.array[:n] = vl.array[:n]
-        self._vfull.x.scatter_forward()
-        M = self.mass_full
-        M.mult(self._vfull.x.petsc_vec, self._tmp)
-        T = 0.5 * self._tmp.dot(self._vfull.x.petsc_vec)
-        m.set_state(q)
-        U = self.comm.allreduce(fem.assemble_scalar(m.energy), op=MPI.SUM)
-        V = 0.0
-        if m.gravity_energy is not None:
-            V = self.comm.allreduce(fem.assemble_scalar(m.gravity_energy), op=MPI.SUM)
-        return T, U, V

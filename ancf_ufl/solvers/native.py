@@ -1,9 +1,9 @@
 """The substructuring LU's solve in C: one call per solve, not a dozen NumPy calls.
 
-Between the heavy C work of a Newton iteration (assembly, the triangular solves), a
-small NumPy operation in Python costs 10 to 100 us rather than 1 us (its code and data
-are out of the caches): the NumPy Woodbury solve of :class:`SubstructureLU` makes about
-ten of them per solve (docs/performance.md compares the two solves). Here
+Between the heavy C work of a Newton iteration (assembly, the triangular solves), each
+small NumPy operation in Python is slow (its code and data are out of the caches): the
+NumPy Woodbury solve of :class:`SubstructureLU` makes about ten of them per solve
+(docs/performance.md compares the two solves). Here
 the whole solve (local triangular solves, U^T y, the one exchange of |Gamma| numbers,
 the low-rank correction) is one C function, compiled with cffi on first use against
 the PETSc and MPI that petsc4py runs on, and kept in a cache

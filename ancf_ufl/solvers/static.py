@@ -20,7 +20,6 @@ import contextlib
 import math
 import weakref
 
-import dolfinx.fem.petsc as fem_petsc
 from petsc4py import PETSc
 
 PREFIX = "ancf_static_"
@@ -77,8 +76,8 @@ def plain_lu_solve():
     triangular solve instead of its I-node one.
 
     The I-node solve groups rows of equal pattern; on these factors (ANCF nodes give
-    I-nodes of 3 to 4 rows) it is slower than the plain one: 313 against 90 us per solve
-    of the 100-SLE Jacobian (docs/performance.md). The factorisation costs the same. Only
+    I-nodes of 3 to 4 rows) it is slower than the plain one (docs/performance.md has the
+    times on the 100-SLE Jacobian). The factorisation costs the same. Only
     the factor's solve changes; a user's ``-mat_no_inode`` (or its absence) elsewhere is kept."""
     opts = PETSc.Options()
     if opts.hasName("mat_no_inode"):
@@ -121,7 +120,7 @@ class StaticSolver:
     def __init__(self, model, linear=False, prefix=PREFIX, initial_increment=1.0,
                  min_increment=1e-4, max_increment=1.0, easy_iterations=6):
         self.model = model
-        model.compile()
+        self.forms, self.system = model.forms, model.system
         self.linear = linear
         self.initial_increment = initial_increment
         # -ancf_static_min_increment overrides (the smallest load increment tried)
@@ -133,9 +132,9 @@ class StaticSolver:
         self.max_increment = max_increment
         self.easy_iterations = easy_iterations
         set_default_options(prefix, DEFAULTS)
-        self.A = model.create_matrix()
-        self.b = model.create_vector()
-        self.x = model.create_vector()
+        self.A = self.system.create_matrix(self.forms.tangent)
+        self.b = self.system.create_vector()
+        self.x = self.system.create_vector()
         self.snes = create_snes(model.comm, prefix, self, self.b, self.A)
         self.snes.setFromOptions()
         if linear:
@@ -147,31 +146,31 @@ class StaticSolver:
             pc.getFactorSolverType() in (None, "petsc")
         self._lu = self.snes.getKSP() if plain else None
         self.iterations = []  # Newton iterations per accepted load step
-        self._bc_target = model.bc_values.x.array.copy()
+        self._bc_target = self.system.bc_values.x.array.copy()
 
     def _F(self, snes, x, b):
-        self.model.assemble_residual(x, b)
-        fem_petsc.set_bc(b, self.model.bcs, x, -1.0)  # b = x - g on constrained rows
+        self.system.assemble_residual(x, b, self.forms.residual)
+        self.system.residual_rows(b, x)  # b = x - g on constrained rows
 
     def _J(self, snes, x, A, P):
-        self.model.assemble_tangent(x, A)
+        self.system.assemble_tangent(x, A, self.forms.tangent)
         if self._lu is not None:
             factorise_with_plain_solve(self._lu, A, P)
             self._lu = None
 
     def _newton(self, lam) -> bool:
-        m = self.model
-        m.load_factor.value = lam
-        if len(m.fixed_dofs):
+        sys_, q, q0 = self.system, self.model.q, self.model.q0
+        self.forms.load_factor.value = lam
+        if len(sys_.fixed_dofs):
             # prescribed coordinates ramp with the load factor from the reference
-            d = m.fixed_dofs
-            m.bc_values.x.array[d] = m.q0.x.array[d] + lam * (self._bc_target[d] - m.q0.x.array[d])
-        m.get_state(self.x)
-        m.enforce(self.x)
+            d = sys_.fixed_dofs
+            sys_.bc_values.x.array[d] = q0.x.array[d] + lam * (self._bc_target[d] - q0.x.array[d])
+        sys_.reduce(q, self.x)
+        sys_.complete(self.x)
         self.snes.solve(None, self.x)
         ok = self.snes.getConvergedReason() > 0
         if ok:
-            m.set_state(self.x)
+            sys_.complete(self.x, into=q)
         return ok
 
     def solve(self, load_factor: float = 1.0, on_step=None):
@@ -204,7 +203,7 @@ class StaticSolver:
                 m.q.x.array[:] = saved
                 inc *= 0.5
                 if inc < self.min_increment:
-                    m.load_factor.value = lam
+                    self.forms.load_factor.value = lam
                     self._lam = lam
                     raise ConvergenceError(
                         f"stopped at load factor {lam:.4g} (Newton failed at increment "

@@ -18,8 +18,8 @@ The set-up (with each new Jacobian) factorises D_p with PETSc's sequential LU,
 solves for the |Gamma_p| columns of W_p and forms C; it needs D_p nonsingular,
 which holds for the generalized-alpha Jacobian shift M + K (M positive definite,
 the shift ~ 1/h^2 large). It is therefore the default of the dynamic solver on
-more than one rank, where MUMPS spent 1.2 ms per solve on the 100-SLE array against
-0.3 ms for the serial LU (benchmarks/bench_scaling.py). On one rank it is the plain
+more than one rank, where it is faster than MUMPS (docs/performance.md,
+benchmarks/bench_scaling.py). On one rank it is the plain
 LU of the matrix. Not for the static solver: a rank's piece of an unsupported
 framework has a singular stiffness block.
 

@@ -2,7 +2,9 @@
 
 Each case runs one configuration and returns a dict with what it measured and
 ``passed``; ``tests/test_stability.py`` asserts them (a test per row) and
-``scripts/stability_table.py`` writes docs/stability.md from the full grid.
+``scripts/stability_table.py`` writes docs/stability.md from the full grid. A harness
+with pass thresholds, not part of the package: import it as ``scripts.envelope`` from the
+checkout (or ``envelope`` from this folder).
 """
 
 from __future__ import annotations
@@ -12,12 +14,9 @@ import warnings
 
 import numpy as np
 
-from .analytic import elastica_cantilever, tip_deflection_timoshenko
-from .bars import Bar
-from .energy import TABLE1, Material
-from .model import BeamModel
-from .sections import RectangularSection
-from .solvers import BeamProblem, ConvergenceError, GeneralizedAlpha, StaticSolver
+from ancf_ufl import TABLE1, Bar, BeamModel, Material, RectangularSection
+from ancf_ufl.analytic import elastica_cantilever, tip_deflection_timoshenko
+from ancf_ufl.solvers import ConvergenceError, StaticSolver, dynamic_run
 
 
 def _dense_cond(model):
@@ -80,16 +79,11 @@ def spin(turns=3.0, omega=2 * math.pi, nel=4, dt=1e-3, E=2e11, rho_inf=0.9):
     mat = Material(E=E, nu=0.0, rho=7750.0)
     sec = RectangularSection(0.02, 0.02)
     m = BeamModel([Bar((-0.5, 0), (0.5, 0), nel)], "nonlocking", mat, sec)
-    p = BeamProblem(m)
-    ga = GeneralizedAlpha(p, dt=dt, rho_inf=rho_inf)
     x = ufl.SpatialCoordinate(m.mesh)
     v = m.project(ufl.as_vector([-omega * x[1], omega * x[0]]),
                   ufl.as_vector([-omega * m.n[1], omega * m.n[0]]), m.q.copy())
-    q0, v0 = m.create_vector(), m.create_vector()
-    m.get_state(q0)
-    with v0.localForm() as vl:
-        vl.array[:m.n_owned] = v.x.array[:m.n_owned]
-    ga.set_initial_state(q0, v0)
+    ga = dynamic_run(m, dt, rho_inf, v0=v)
+    p = ga.p
     rows = []
 
     def obs(t, q, vv, a):
@@ -121,11 +115,8 @@ def _pendulum(h, dt, rho_inf, nel, t_end, out):
     sec = RectangularSection(h, h)
     m = BeamModel([Bar((0, 0), (1, 0), nel)], "nonlocking", TABLE1, sec, gravity=(0.0, -9.81))
     m.pin(0, 0.0)
-    p = BeamProblem(m)
-    ga = GeneralizedAlpha(p, dt=dt, rho_inf=rho_inf)
-    q0 = m.create_vector()
-    m.get_state(q0)
-    ga.set_initial_state(q0)
+    ga = dynamic_run(m, dt, rho_inf)
+    p = ga.p
     rows = []
     scale = TABLE1.rho * sec.area * 9.81 * 0.5
 
@@ -200,7 +191,7 @@ def poisson(nu, law, nel=4):
 
 def mechanism(theta0, theta_final, n=3, dt=2e-3, t_end=40.0):
     """Scissor array from theta0 (close to 90 or 0 degrees) to theta_final: a clean stop."""
-    from .structures import ScissorArray, deploy
+    from ancf_ufl.structures import ScissorArray, deploy
 
     arr = ScissorArray(n=n, theta0=theta0)
     arr.drive_force(-0.1)

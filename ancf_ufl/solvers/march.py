@@ -1,0 +1,68 @@
+"""The time loop of a dynamic run: steps of an integrator to t_end, with output times.
+
+:func:`march` is the one loop every dynamic run goes through (``GeneralizedAlpha.run``,
+:mod:`ancf_ufl.simulation`, :func:`ancf_ufl.structures.deploy`). It records the state at
+the output times and asks ``after_step`` after every accepted step whether to stop.
+"""
+
+from __future__ import annotations
+
+from .static import ConvergenceError
+
+INTERRUPTED = "interrupted"  # the reason that ends march() without a last row
+
+
+def march(ga, t_end, output_times, record, after_step=None):
+    """Steps of ``ga`` from its time to t_end; returns why it stopped.
+
+    ``record(t, q, v, a)`` runs at every output time at or after the start
+    (fixed steps: the first step at or past it; adaptive steps land on it),
+    ``after_step(ga)`` after every accepted step: a non-empty string it
+    returns stops the run (the state is recorded once more, except for
+    :data:`INTERRUPTED`: an interrupted run continues later on the same output
+    times). A failed step
+    stops with "diverged: ..." (the exception in ``ga.last_error``) and the
+    last good state in ``ga``. Returns "t_end", the after_step reason or the
+    divergence.
+    """
+    outs = sorted(float(t) for t in output_times)
+    eps = 1e-6 * ga.dt  # accumulated round-off of t over many steps
+    k = [0]
+    while k[0] < len(outs) and outs[k[0]] < ga.t - eps:
+        k[0] += 1
+    last = [None]
+
+    def due():
+        """Record the state once if output times are due (several due at one step, when
+        they are closer than dt, give one row)."""
+        if k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
+            record(ga.t, ga.q, ga.v, ga.a)
+            last[0] = ga.t
+            while k[0] < len(outs) and outs[k[0]] <= ga.t + eps:
+                k[0] += 1
+
+    def steps():
+        if not ga.adapt_tol:
+            for _ in range(int(round((t_end - ga.t) / ga.dt))):
+                ga.step()
+                yield
+            return
+        tol_t = 1e-12 * max(1.0, abs(t_end))
+        while ga.t < t_end - tol_t:
+            target = t_end if k[0] >= len(outs) else min(t_end, outs[k[0]])
+            if ga.step_towards(target, tol_t):
+                yield
+
+    try:
+        due()
+        for _ in steps():
+            due()
+            reason = after_step(ga) if after_step is not None else None
+            if reason:
+                if reason != INTERRUPTED and (last[0] is None or last[0] < ga.t):
+                    record(ga.t, ga.q, ga.v, ga.a)
+                return reason
+    except ConvergenceError as e:
+        ga.last_error = e
+        return f"diverged: {e}"
+    return "t_end"
