@@ -473,7 +473,7 @@ def _signum(summary):
 
 
 def cmd_plot(args):
-    from .plots import plot_results
+    from .figures import plot_results
 
     plot_results(args.dir, args.output)  # prints each figure's path
     return 0

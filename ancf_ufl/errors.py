@@ -12,3 +12,7 @@ class ModelError(ValueError):
 
 class FrameworkError(ValueError):
     """A gmsh framework that breaks the tagging convention (:mod:`ancf_ufl.gmsh_io`)."""
+
+
+class SceneError(ValueError):
+    """A bad scene: the message names the key, the allowed values and a fix."""

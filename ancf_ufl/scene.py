@@ -28,15 +28,15 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .errors import SceneError
+from .kinds import REGISTRY
+from .schema import BOOL, INT, LIST, NUM, REQUIRED, STR, VEC2
 
-class SceneError(ValueError):
-    """A bad scene: the message names the key, the allowed values and a fix."""
-
+__all__ = ["BOOL", "COMMON", "INT", "KINDS", "LIST", "LIST_TABLES", "NUM", "REQUIRED", "STR",
+           "VEC2", "Scene", "SceneError", "load_scene", "parse_scene"]
 
 # (type, default, check) per key; check is (lo, hi) for numbers, a tuple of strings for
-# choices, or None. Required keys have default REQUIRED.
-REQUIRED = object()
-NUM, INT, STR, BOOL, VEC2, LIST = "number", "integer", "string", "true/false", "[x, y]", "list"
+# choices, or None. Required keys have default REQUIRED (ancf_ufl.schema).
 
 COMMON = {
     "model": {
@@ -78,42 +78,8 @@ COMMON = {
     },
 }
 
-KINDS = {
-    "cantilever": {
-        "geometry": {"length": (NUM, 1.0, (0.0, 1e4))},
-        "loads": {"tip_force": (VEC2, [0.0, -1.0], None), "line_load": (VEC2, None, None)},
-        "points": ("root", "tip"),
-        "solver": "static",
-    },
-    "simply_supported": {
-        "geometry": {"length": (NUM, 1.0, (0.0, 1e4))},
-        "loads": {"moment": (NUM, 2.0, (-1e12, 1e12))},
-        "points": ("left", "mid", "right"),
-        "solver": "static",
-    },
-    "pendulum": {
-        "geometry": {"length": (NUM, 1.0, (0.0, 1e4))},
-        "loads": {},
-        "points": ("pin", "tip"),
-        "solver": "dynamic",
-    },
-    "scissor_array": {
-        "geometry": {"n": (INT, 3, (1, 100000)), "length": (NUM, 1.0, (0.0, 1e4)),
-                     "theta0": (NUM, 80.0, (0.0, 90.0))},
-        "drive": {"type": (STR, "force", ("force", "prescribed")),
-                  "force": (NUM, -0.1, (-1e9, 1e9)),
-                  "duration": (NUM, 50.0, (0.0, 1e9)),
-                  "theta_end": (NUM, 10.0, (0.0, 90.0))},
-        "points": None,  # a1..a_{n+1}, b1..b_{n+1}, e1..e_n
-        "solver": "dynamic",
-    },
-    "framework": {
-        "geometry": {"file": (STR, REQUIRED, None)},
-        "loads": {},
-        "points": None,  # the named points of the file
-        "solver": "dynamic",
-    },
-}
+#: the schema of each scene kind (ancf_ufl.kinds): geometry, loads, drive, points, solver
+KINDS = {name: kind.spec() for name, kind in REGISTRY.items()}
 LIST_TABLES = {
     "supports": {"point": (STR, REQUIRED, None),
                  "type": (STR, REQUIRED, ("pin", "clamp", "slider_x", "slider_y"))},
@@ -210,7 +176,7 @@ def parse_scene(text: str, path: Path | None = None) -> Scene:
         raise SceneError(f"kind = {kind!r}: not a scene kind{_closest(str(kind), KINDS)}")
     spec = KINDS[kind]
     allowed = set(COMMON) | {k for k in spec if isinstance(spec[k], dict)} | {"petsc"}
-    if kind == "framework":
+    if REGISTRY[kind].list_tables:
         allowed |= set(LIST_TABLES)
     for k in raw:
         if k not in allowed:
@@ -253,10 +219,7 @@ def _cross_checks(kind, t):
     if sol["type"] == "dynamic" and sol["dt"] > sol["t_end"]:
         raise SceneError(f"solver.dt = {sol['dt']:g} is larger than solver.t_end = "
                          f"{sol['t_end']:g}; lower dt")
-    if kind == "scissor_array" and sol["theta_final"] is not None and \
-            sol["theta_final"] >= t["geometry"]["theta0"]:
-        raise SceneError(f"solver.theta_final = {sol['theta_final']:g}: must be below "
-                         f"geometry.theta0 = {t['geometry']['theta0']:g} degrees")
+    REGISTRY[kind].check(t)
 
 
 def load_scene(path) -> Scene:

@@ -14,23 +14,9 @@ import time
 import numpy as np
 from mpi4py import MPI
 
-from .bars import Bar
-from .energy import TABLE1, TABLE4, Material
-from .model import BeamModel, ModelError
-from .scene import Scene, SceneError
-from .sections import HollowSection, RectangularSection
-
-
-def _material(t):
-    if t["preset"] is not None:
-        return {"table1": TABLE1, "table4": TABLE4}[t["preset"]]
-    return Material(E=t["E"], nu=t["nu"], rho=t["rho"])
-
-
-def _section(t):
-    if t["type"] == "hollow":  # HollowSection names section.t when the wall is too thick
-        return HollowSection(b=t["b"], h=t["h"], t=t["t"])
-    return RectangularSection(b=t["b"], h=t["h"])
+from .errors import ModelError, SceneError
+from .kinds import REGISTRY, material, section
+from .scene import Scene
 
 
 class Simulation:
@@ -39,129 +25,18 @@ class Simulation:
     def __init__(self, scene: Scene, comm=MPI.COMM_WORLD):
         self.scene, self.comm = scene, comm
         mt = scene["model"]
-        self.material, self.section = _material(scene["material"]), _section(scene["section"])
+        self.material, self.section = material(scene["material"]), section(scene["section"])
         kw = dict(element=mt["element"], material=self.material, section=self.section,
                   poisson=mt["poisson"], quadrature_degree=mt["quadrature_degree"],
                   section_points=mt["section_points"], gravity=tuple(mt["gravity"]), comm=comm)
-        nel = mt["elements_per_bar"]
-        geo = scene.tables.get("geometry", {})
-        loads = scene.tables.get("loads", {})
         self.array = None
-        kind = scene.kind
-        if kind in ("cantilever", "simply_supported", "pendulum"):
-            L = geo["length"]
-            self.model = m = BeamModel([Bar((0.0, 0.0), (L, 0.0), nel)], **kw)
-            names = {"cantilever": {"root": 0.0, "tip": 1.0},
-                     "simply_supported": {"left": 0.0, "mid": 0.5, "right": 1.0},
-                     "pendulum": {"pin": 0.0, "tip": 1.0}}[kind]
-            self.nodes = {}
-            for name, fr in names.items():
-                try:
-                    m.check_node(0, fr)
-                    self.nodes[name] = (0, fr)
-                except ModelError:
-                    pass  # e.g. the midpoint of one classical element
-            if kind == "cantilever":
-                m.clamp(0, 0.0)
-                m.add_force(0, 1.0, loads["tip_force"])
-                if loads["line_load"] is not None:
-                    m.add_line_load(0, loads["line_load"])
-            elif kind == "simply_supported":
-                m.pin(0, 0.0)
-                m.fix(0, 1.0, ("r",), components=(1,))
-                m.add_moment(0, 0.0, -loads["moment"])
-                m.add_moment(0, 1.0, loads["moment"])
-            else:
-                m.pin(0, 0.0)
-        elif kind == "scissor_array":
-            from .drives import slider_ramp
-            from .structures import ScissorArray
-
-            kw.pop("element")
-            self.array = a = ScissorArray(n=geo["n"], length=geo["length"], theta0=geo["theta0"],
-                                          elements_per_bar=nel, element=mt["element"], **kw)
-            self.model, self.nodes = a.model, {k: v[0] for k, v in a.nodes.items()}
-            dr = scene["drive"]
-            if dr["type"] == "force":
-                a.drive_force(dr["force"])
-            else:
-                if dr["theta_end"] >= geo["theta0"]:
-                    raise SceneError(f"drive.theta_end = {dr['theta_end']:g}: must be below "
-                                     f"geometry.theta0 = {geo['theta0']:g}")
-                y0 = geo["length"] * math.sin(math.radians(geo["theta0"]))
-                y1 = geo["length"] * math.sin(math.radians(dr["theta_end"]))
-                a.drive_prescribed(slider_ramp(y0, y1, dr["duration"]))
-        elif kind == "framework":
-            self._framework(scene, kw, nel)
-        self.points = scene["output"]["points"] or self._default_points()
+        self.kind = REGISTRY[scene.kind]
+        self.kind.build(self, kw, mt["elements_per_bar"])
+        self.points = scene["output"]["points"] or self.kind.default_points(self)
         for p in self.points:
             if p not in self.nodes:
                 raise SceneError(f"output.points: {p!r} is not a point of this scene; allowed: "
                                  f"{', '.join(sorted(self.nodes))}")
-
-    def _framework(self, scene, kw, nel):
-        from pathlib import Path
-
-        from .errors import FrameworkError
-        from .framework import Framework
-
-        f = Path(scene["geometry"]["file"])
-        if not f.is_absolute() and scene.path is not None:
-            f = scene.path.parent / f
-        if not f.is_file():
-            raise SceneError(f"geometry.file = {scene['geometry']['file']!r}: file {f} not found")
-        try:
-            fw = Framework.from_gmsh(self.comm, path=f, element=kw.pop("element"))
-        except FrameworkError as e:
-            raise SceneError(f"geometry.file: {e}") from None
-        bars = fw.bars
-        self.model = m = BeamModel(bars, framework=fw, **kw)
-        located = fw.locate()
-        for name, nodes in located.items():
-            if len(nodes) >= 2:
-                m.join(nodes, name)
-        self.nodes = {k: v[0] for k, v in located.items()}
-
-        def node(entry, what):
-            if entry["point"] not in self.nodes:
-                raise SceneError(f"{what}.point = {entry['point']!r}: no such named point in "
-                                 f"{f.name}; allowed: {', '.join(sorted(self.nodes))}")
-            return self.nodes[entry["point"]]
-
-        for e in scene["supports"]:
-            b, fr = node(e, "supports")
-            if e["type"] == "pin":
-                m.pin(b, fr)
-            elif e["type"] == "clamp":
-                m.clamp(b, fr)
-            else:
-                m.slider(b, fr, e["type"][-1])  # slider_x | slider_y
-        for e in scene["forces"]:
-            m.add_force(*node(e, "forces"), e["value"])
-        if not scene["supports"]:
-            raise SceneError("[[supports]]: a framework needs at least one support, e.g. "
-                             "[[supports]] point = \"b1\" type = \"pin\"")
-        # every bar must reach a support through joints (else it floats: a singular system)
-        reach = {self.nodes[e["point"]][0] for e in scene["supports"]}
-        reach |= {b for e in scene["supports"] for b, _ in located[e["point"]]}
-        grew = True
-        while grew:
-            grew = False
-            for nodes in located.values():
-                bs = {b for b, _ in nodes}
-                if len(bs) > 1 and bs & reach and not bs <= reach:
-                    reach |= bs
-                    grew = True
-        loose = [bars[b].name or f"bar{b}" for b in range(len(bars)) if b not in reach]
-        if loose:
-            raise SceneError(f"{f.name}: bar(s) {', '.join(loose)} are not connected to any "
-                             "support through joints; add a named point joining them to the "
-                             "structure (see meshes/README.md) or a [[supports]] entry")
-
-    def _default_points(self):
-        if self.array is not None:
-            return [f"a{i}" for i in range(2, self.array.n + 2)]
-        return sorted(self.nodes)
 
     # -- running --------------------------------------------------------------------
     def columns(self):
