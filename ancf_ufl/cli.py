@@ -25,44 +25,28 @@ SIGTERM): the work folder ``DIR.partial`` keeps a checkpoint of the last good st
 from __future__ import annotations
 
 import argparse
-import difflib
 import os
-import re
 import signal
 import sys
-import threading
 import time
-import traceback
 import warnings
 
-OUR_OPTIONS = """PETSc options read by ancf_ufl (defaults in brackets):
-  static solver, prefix ancf_static_:
-    -ancf_static_snes_* -ancf_static_ksp_* -ancf_static_pc_*
-        [newtonls, basic line search, rtol 1e-10, atol 1e-9, stol 1e-12, max_it 30, LU]
-  dynamics (generalized-alpha), prefix ancf_dyn_:
-    -ancf_dyn_dt DT            time step (s) [scene solver.dt]
-    -ancf_dyn_t_end T          end time (s) [scene solver.t_end]
-    -ancf_dyn_rho_inf R        spectral radius at infinity in [0, 1] [scene solver.rho_inf]
-    -ancf_dyn_adapt_tol TOL    adaptive steps: allowed local error per step (m) [off]
-    -ancf_dyn_dt_min, -ancf_dyn_dt_max   bounds of adaptive steps [dt/1e4, 100 dt]
-    -ancf_dyn_snes_* -ancf_dyn_ksp_* -ancf_dyn_pc_*
-        [newtonls, basic, rtol 1e-9, atol 1e-7, stol 1e-12, max_it 25, LU; on more
-        than one rank the substructuring LU (ancf_ufl/solvers/substructure.py)]
-    -ancf_dyn_snes_lag_jacobian N   [20 at fixed steps: modified Newton, the Jacobian
-        kept across steps, a failed step retried with full Newton; 1: full Newton]
-    -ancf_dyn_energy_tol TOL   allowed departure of the energy balance, as a fraction of
-        the run's largest energy [scene solver.energy_tol, 0.05]
-    -ancf_static_min_increment F   smallest load increment [scene solver.min_increment]
-    e.g. -ancf_dyn_snes_monitor
-"""
+from .arguments import (
+    OUR_OPTIONS,
+    RUN_SWITCHES,
+    RUN_VALUED,
+    ArgError,
+    check_ancf_options,
+    set_petsc_options,
+    split_args,
+)
+from .phases import Collective, Failed, Stop, failure, inject_fault
 
 
 class Progress:
     """Simulated time, steps/s and ETA on rank 0: a bar on a terminal, lines otherwise."""
 
     def __init__(self, t_end, comm, quiet=False, stream=None):
-        import os
-
         self.on = comm.rank == 0 and not quiet
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
@@ -96,233 +80,6 @@ class Progress:
             self.stream.write("\n")
 
 
-RUN_VALUED = ("-o", "--output", "--checkpoint-every", "--restart")
-RUN_SWITCHES = ("-q", "--quiet", "--debug", "--overwrite", "-h", "--help")
-#: PETSc option names under our prefixes that the solvers commonly read (for "did you mean")
-COMMON_PETSC = ("snes_type", "snes_monitor", "snes_converged_reason", "snes_linesearch_type",
-                "snes_rtol", "snes_atol", "snes_stol", "snes_max_it", "snes_lag_jacobian",
-                "snes_view", "ksp_type", "ksp_monitor", "ksp_view", "pc_type",
-                "pc_factor_mat_solver_type")
-FAULT_PHASES = ("setup", "run", "write")
-
-
-class ArgError(ValueError):
-    """A bad command line: the message names the flag and a fix."""
-
-
-def _is_number(tok):
-    try:
-        float(tok)
-        return True
-    except ValueError:
-        return False
-
-
-def split_args(tokens, valued, switches):
-    """Our flags, PETSc options and positionals of a command line, in that order.
-
-    Our flags are exactly the names in ``valued`` (which take the next token, or
-    ``--name=value``) and ``switches``; an unknown ``--flag`` raises ArgError with the
-    closest valid name. Any other token that starts with ``-`` and is not a number is a
-    PETSc option; the token after it is its value unless it starts with ``-`` (and is not a
-    number) or names a ``.toml`` file.
-    """
-    ours, petsc, pos = [], [], []
-    i = 0
-    while i < len(tokens):
-        tok = tokens[i]
-        name, eq, val = tok.partition("=") if tok.startswith("--") else (tok, "", "")
-        if name in valued:
-            if eq:
-                ours += [name, val]
-            elif i + 1 < len(tokens):
-                ours += [name, tokens[i + 1]]
-                i += 1
-            else:
-                raise ArgError(f"{name}: needs a value")
-        elif tok in switches:
-            ours.append(tok)
-        elif tok.startswith("--"):
-            known = [n for n in (*valued, *switches) if n.startswith("--")]
-            m = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
-            hint = f"did you mean {m[0]}?" if m else f"our flags: {', '.join(known)}"
-            raise ArgError(f"unknown flag {name}: {hint} (PETSc options take one dash, "
-                           "e.g. -ancf_dyn_snes_monitor)")
-        elif tok.startswith("-") and len(tok) > 1 and not _is_number(tok):
-            petsc.append(tok)
-            nxt = tokens[i + 1] if i + 1 < len(tokens) else None
-            if nxt is not None and (not nxt.startswith("-") or _is_number(nxt)) and \
-                    not nxt.endswith(".toml"):
-                petsc.append(nxt)
-                i += 1
-        else:
-            pos.append(tok)
-        i += 1
-    return ours, petsc, pos
-
-
-def _petsc(scene_petsc, cli_args):
-    """Scene [petsc] < PETSC_OPTIONS (already in the database) < command line."""
-    from petsc4py import PETSc
-
-    opts = PETSc.Options()
-    for k, v in scene_petsc.items():
-        k = k.lstrip("-")
-        if not opts.hasName(k):
-            opts[k] = v
-    opts.insertString(" ".join(cli_args))
-    if opts.hasName("log_view"):  # PETSc started before these options: start its log now
-        PETSc.Log.begin()
-
-
-def check_ancf_options(comm):
-    """Every ``-ancf_*`` option in the database must have been read by now (after the
-    solvers' set-up); those of the factorisation (``*_mat_*``), read at the first
-    factorisation, are left to PETSc's own end-of-run report. Raises ArgError naming the
-    first unread one and the closest valid option."""
-    from petsc4py import PETSc
-
-    opts = PETSc.Options()
-    ours = [k for k in opts.getAll() if k.startswith("ancf_")]
-    used = {k for k in ours if opts.used(k)}
-    unused = sorted(k for k in ours if k not in used and "_mat_" not in k)
-    if not unused:
-        return
-    from .solvers.dynamic import REAL_OPTIONS
-
-    valid = set(used)
-    for pre in ("ancf_dyn_", "ancf_static_"):
-        valid |= {pre + c for c in COMMON_PETSC}
-    valid |= {"ancf_dyn_" + k for k in REAL_OPTIONS} | {"ancf_static_min_increment"}
-    bad = unused[0]
-    read = {k.split("_")[1] for k in used}
-    pre = "_".join(bad.split("_")[:2])  # ancf_dyn | ancf_static | ...
-    if pre.split("_")[-1] not in read and read:
-        other = f"ancf_{sorted(read)[0]}"
-        suffix = bad[len(pre):]
-        raise ArgError(f"-{bad}: this scene's solver reads -{other}_* options, not -{pre}_*; "
-                       f"did you mean -{other}{suffix}?")
-    valid.discard(bad)
-    m = difflib.get_close_matches(bad, sorted(valid), n=1, cutoff=0.6)
-    hint = f"did you mean -{m[0]}?" if m else "ancf-ufl run SCENE -help lists ours"
-    more = f" (and {len(unused) - 1} more)" if len(unused) > 1 else ""
-    raise ArgError(f"-{bad}{more}: no solver of this scene reads it; {hint}")
-
-
-class Collective:
-    """Runs a phase of the command on every rank and ends all ranks together when it
-    fails on any of them.
-
-    ``run(fn)``: every rank calls ``fn``; then the ranks compare outcomes on a private
-    duplicate of the communicator (so the comparison never pairs with a collective of the
-    phase). All succeed: fn's value. Any rank failed: every rank raises :class:`Failed`
-    with the first failing rank's exit code and message (printed once, by rank 0). A rank
-    that failed while another is still inside the phase (waiting in a collective that will
-    never complete) waits ``timeout`` seconds, then prints its message and aborts the job
-    (MPI_Abort), so that no rank hangs.
-    """
-
-    def __init__(self, comm, debug=False, timeout=None):
-        self.comm, self.debug = comm, debug
-        self.timeout = float(os.environ.get("ANCF_UFL_ABORT_AFTER", 5.0)) if timeout is None \
-            else timeout
-        self.dup = comm.Dup() if comm.size > 1 else None
-
-    def run(self, fn, *args):
-        try:
-            out, err = fn(*args), None
-        except Exception as e:  # noqa: BLE001 (every failure is agreed on)
-            out, err = None, e
-        if self.dup is None:
-            if err is not None:
-                raise err
-            return out
-        info = None
-        if err is not None:
-            info = failure(err)
-            if info[0] == 1 or self.debug:
-                traceback.print_exception(err)
-        timer = None
-        if info is not None:
-            timer = threading.Timer(self.timeout, self._abort, args=(info,))
-            timer.daemon = True
-            timer.start()
-        everyone = self.dup.allgather(info)
-        if timer is not None:
-            timer.cancel()
-        failed = [x for x in everyone if x is not None]
-        if failed:
-            code, msg = failed[0]
-            if self.comm.rank == 0:
-                print(msg, file=sys.stderr)
-                sys.stderr.flush()
-            raise Failed(code)
-        return out
-
-    def _abort(self, info):
-        code, msg = info
-        print(f"{msg} (rank {self.comm.rank}; ending all ranks)", file=sys.stderr)
-        sys.stderr.flush()
-        self.comm.Abort(code)
-
-
-class Failed(Exception):
-    """A phase failed on some rank; its message has been printed. ``code``: exit code."""
-
-    def __init__(self, code):
-        super().__init__(code)
-        self.code = code
-
-
-def failure(err):
-    """(exit code, one-line message) of an exception: 2 for bad input, 1 for a bug."""
-    msg = user_error(err)
-    if msg is None:
-        return 1, f"ancf-ufl: internal error: {type(err).__name__}: {err}"
-    return 2, f"ancf-ufl: error: {msg}"
-
-
-class Stop:
-    """SIGINT / SIGTERM: the run ends after the current step with a checkpoint of the
-    last good state; a second signal stops at once (KeyboardInterrupt). Under MPI the
-    ranks agree on the request every ``every`` steps (one reduction on a private
-    communicator), so that they all end at the same step."""
-
-    def __init__(self, comm, every=10):
-        self.comm, self.every = comm, every
-        self.dup = comm.Dup() if comm.size > 1 else None
-        self.signum = 0
-        self.old = {}
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self.old[s] = signal.signal(s, self._handler)
-
-    def _handler(self, signum, frame):
-        if self.signum:
-            raise KeyboardInterrupt
-        self.signum = signum
-
-    def requested(self, steps):
-        if self.dup is None:
-            return bool(self.signum)
-        if steps % self.every:
-            return False
-        from mpi4py import MPI
-
-        self.signum = self.dup.allreduce(self.signum, op=MPI.MAX)
-        return bool(self.signum)
-
-    def restore(self):
-        for s, h in self.old.items():
-            signal.signal(s, h)
-
-
-def _fault(phase, comm):
-    """Test hook: ANCF_UFL_FAULT=PHASE@RANK raises an internal error on that rank there."""
-    spec = os.environ.get("ANCF_UFL_FAULT", "")
-    if spec and spec == f"{phase}@{comm.rank}":
-        raise RuntimeError(f"fault injected in phase {phase} (ANCF_UFL_FAULT)")
-
-
 def _validate(args, petsc_args):
     """Scene, options and the output folder, checked before anything is built."""
     from .scene import SceneError, load_scene
@@ -331,7 +88,7 @@ def _validate(args, petsc_args):
     if args.checkpoint_every < 0:
         raise ArgError(f"--checkpoint-every {args.checkpoint_every}: must be >= 0 (0: off)")
     scene = load_scene(args.scene)
-    _petsc(scene.petsc, petsc_args)
+    set_petsc_options(scene.petsc, petsc_args)
     sol = scene["solver"]
     for key in ("dt", "t_end", "rho_inf"):  # the PETSc options over the scene's values
         sol[key] = time_setting(key, None, sol[key])
@@ -364,7 +121,7 @@ def cmd_run(args, petsc_args):
         target = phase.run(od.prepare, out, comm, args.overwrite, args.restart)
 
         def build():
-            _fault("setup", comm)
+            inject_fault("setup", comm)
             sim = Simulation(scene, comm)
             return sim, Results(target, sim.model, sim.columns(), scene.text, comm,
                                 vtx=scene["output"]["vtx"])
@@ -372,7 +129,7 @@ def cmd_run(args, petsc_args):
         sim, results = phase.run(build)
 
         def after_setup():
-            _fault("run", comm)
+            inject_fault("run", comm)
             check_ancf_options(comm)
 
         def solve():
@@ -388,7 +145,7 @@ def cmd_run(args, petsc_args):
         summary = phase.run(solve)
 
         def write():
-            _fault("write", comm)
+            inject_fault("write", comm)
             if summary["status"] == "interrupted":
                 results.keep_partial(summary)
             else:
@@ -558,30 +315,6 @@ def main(argv=None) -> int:
             raise
         print(msg, file=sys.stderr)
         return 2
-
-
-def user_error(err) -> str | None:
-    """The one line for an error of the user's input (scene, files, values, PETSc
-    options), or None for anything else (a bug: its traceback is shown). A PETSc error
-    (e.g. ``-ancf_dyn_snes_type bogus``) is told by PETSc's own last message. Bad input
-    ends the run, so PETSc's list of the options left unused is switched off."""
-    try:
-        from petsc4py import PETSc
-    except ImportError:
-        PETSc = None
-    if isinstance(err, (ValueError, ImportError, FileNotFoundError)):
-        msg = str(err)
-    elif PETSc is not None and isinstance(err, PETSc.Error):
-        lines = [re.sub(r"^\[\d+\]\s*", "", ln).strip() for ln in str(err).splitlines()]
-        detail = lines[-1] if len(lines) > 1 else f"error code {err.ierr}"
-        msg = (f"PETSc: {detail} (error code {err.ierr}); check the PETSc options given on "
-               "the command line or in the scene's [petsc] table (ancf-ufl run SCENE -help "
-               "lists ours)")
-    else:
-        return None
-    if PETSc is not None:
-        PETSc.Options()["options_left"] = "no"
-    return msg
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ class Simulation:
         kw = dict(element=mt["element"], material=self.material, section=self.section,
                   poisson=mt["poisson"], quadrature_degree=mt["quadrature_degree"],
                   section_points=mt["section_points"], gravity=tuple(mt["gravity"]), comm=comm)
-        self.array = None
+        self.array, self._columns = None, None
         self.kind = REGISTRY[scene.kind]
         self.kind.build(self, kw, mt["elements_per_bar"])
         self.points = scene["output"]["points"] or self.kind.default_points(self)
@@ -41,7 +41,7 @@ class Simulation:
     # -- running --------------------------------------------------------------------
     def columns(self):
         """The names of a row's values (fixed once the scene is built)."""
-        if getattr(self, "_columns", None) is None:
+        if self._columns is None:
             self._columns = self._make_columns()
         return self._columns
 

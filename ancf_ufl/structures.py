@@ -135,10 +135,6 @@ class ScissorArray:
         a1, b2 = self.model.values([self.node("a1"), self.node("b2")], "r", f)
         return math.atan2(a1[1] - b2[1], b2[0] - a1[0])
 
-    def hinge_gap(self, f=None) -> float:
-        """Largest distance between nodes of one joint (0 up to round-off)."""
-        return self.model.joint_gap(f)
-
     # -- drives ---------------------------------------------------------------
     def drive_force(self, force_y=-0.1):
         """Constant force along Y at a1 (paper §7.1: F = -0.1 N)."""
@@ -155,8 +151,8 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
     """Deployment dynamics with generalized-alpha until t_end or theta <= theta_final.
 
     Records, at ``output_times`` (default every 10 ms), position, velocity
-    and acceleration of the named ``points``, theta and the largest hinge
-    gap. The angle is checked every step; the step that passes theta_final
+    and acceleration of the named ``points``, theta and the largest joint
+    gap (``result["hinge_gap"]``, :meth:`BeamModel.joint_gap`). The angle is checked every step; the step that passes theta_final
     ends the run and the crossing time is interpolated linearly. A failed
     step ends the run too (``result["stopped"]`` says why, the history up to
     the last good step is kept). Returns a dict of plain lists.
@@ -183,7 +179,7 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
     def record(t, q, v, a):
         times.append(t)
         thetas.append(array.deploy_angle(q))
-        gaps.append(array.hinge_gap(q))
+        gaps.append(model.joint_gap(q))
         for p in points:
             node = array.node(p)
             r, vel, acc = (model.value(*node, "r", f) for f in (q, v, a))

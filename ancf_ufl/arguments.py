@@ -1,0 +1,144 @@
+"""The command line of ``ancf-ufl run``: our flags, PETSc options and their checks.
+
+Our flags are exactly the names listed (never abbreviated); every other token that
+starts with ``-`` is a PETSc option with its value, passed to PETSc's database
+(:func:`set_petsc_options`); after the solvers' set-up every ``-ancf_*`` option must have
+been read (:func:`check_ancf_options`).
+"""
+
+from __future__ import annotations
+
+import difflib
+
+OUR_OPTIONS = """PETSc options read by ancf_ufl (defaults in brackets):
+  static solver, prefix ancf_static_:
+    -ancf_static_snes_* -ancf_static_ksp_* -ancf_static_pc_*
+        [newtonls, basic line search, rtol 1e-10, atol 1e-9, stol 1e-12, max_it 30, LU]
+  dynamics (generalized-alpha), prefix ancf_dyn_:
+    -ancf_dyn_dt DT            time step (s) [scene solver.dt]
+    -ancf_dyn_t_end T          end time (s) [scene solver.t_end]
+    -ancf_dyn_rho_inf R        spectral radius at infinity in [0, 1] [scene solver.rho_inf]
+    -ancf_dyn_adapt_tol TOL    adaptive steps: allowed local error per step (m) [off]
+    -ancf_dyn_dt_min, -ancf_dyn_dt_max   bounds of adaptive steps [dt/1e4, 100 dt]
+    -ancf_dyn_snes_* -ancf_dyn_ksp_* -ancf_dyn_pc_*
+        [newtonls, basic, rtol 1e-9, atol 1e-7, stol 1e-12, max_it 25, LU; on more
+        than one rank the substructuring LU (ancf_ufl/solvers/substructure.py)]
+    -ancf_dyn_snes_lag_jacobian N   [20 at fixed steps: modified Newton, the Jacobian
+        kept across steps, a failed step retried with full Newton; 1: full Newton]
+    -ancf_dyn_energy_tol TOL   allowed departure of the energy balance, as a fraction of
+        the run's largest energy [scene solver.energy_tol, 0.05]
+    -ancf_static_min_increment F   smallest load increment [scene solver.min_increment]
+    e.g. -ancf_dyn_snes_monitor
+"""
+
+
+RUN_VALUED = ("-o", "--output", "--checkpoint-every", "--restart")
+RUN_SWITCHES = ("-q", "--quiet", "--debug", "--overwrite", "-h", "--help")
+#: PETSc option names under our prefixes that the solvers commonly read (for "did you mean")
+COMMON_PETSC = ("snes_type", "snes_monitor", "snes_converged_reason", "snes_linesearch_type",
+                "snes_rtol", "snes_atol", "snes_stol", "snes_max_it", "snes_lag_jacobian",
+                "snes_view", "ksp_type", "ksp_monitor", "ksp_view", "pc_type",
+                "pc_factor_mat_solver_type")
+
+
+class ArgError(ValueError):
+    """A bad command line: the message names the flag and a fix."""
+
+
+def _is_number(tok):
+    try:
+        float(tok)
+        return True
+    except ValueError:
+        return False
+
+
+def split_args(tokens, valued, switches):
+    """Our flags, PETSc options and positionals of a command line, in that order.
+
+    Our flags are exactly the names in ``valued`` (which take the next token, or
+    ``--name=value``) and ``switches``; an unknown ``--flag`` raises ArgError with the
+    closest valid name. Any other token that starts with ``-`` and is not a number is a
+    PETSc option; the token after it is its value unless it starts with ``-`` (and is not a
+    number) or names a ``.toml`` file.
+    """
+    ours, petsc, pos = [], [], []
+    i = 0
+    while i < len(tokens):
+        tok = tokens[i]
+        name, eq, val = tok.partition("=") if tok.startswith("--") else (tok, "", "")
+        if name in valued:
+            if eq:
+                ours += [name, val]
+            elif i + 1 < len(tokens):
+                ours += [name, tokens[i + 1]]
+                i += 1
+            else:
+                raise ArgError(f"{name}: needs a value")
+        elif tok in switches:
+            ours.append(tok)
+        elif tok.startswith("--"):
+            known = [n for n in (*valued, *switches) if n.startswith("--")]
+            m = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
+            hint = f"did you mean {m[0]}?" if m else f"our flags: {', '.join(known)}"
+            raise ArgError(f"unknown flag {name}: {hint} (PETSc options take one dash, "
+                           "e.g. -ancf_dyn_snes_monitor)")
+        elif tok.startswith("-") and len(tok) > 1 and not _is_number(tok):
+            petsc.append(tok)
+            nxt = tokens[i + 1] if i + 1 < len(tokens) else None
+            if nxt is not None and (not nxt.startswith("-") or _is_number(nxt)) and \
+                    not nxt.endswith(".toml"):
+                petsc.append(nxt)
+                i += 1
+        else:
+            pos.append(tok)
+        i += 1
+    return ours, petsc, pos
+
+
+def set_petsc_options(scene_petsc, cli_args):
+    """Scene [petsc] < PETSC_OPTIONS (already in the database) < command line."""
+    from petsc4py import PETSc
+
+    opts = PETSc.Options()
+    for k, v in scene_petsc.items():
+        k = k.lstrip("-")
+        if not opts.hasName(k):
+            opts[k] = v
+    opts.insertString(" ".join(cli_args))
+    if opts.hasName("log_view"):  # PETSc started before these options: start its log now
+        PETSc.Log.begin()
+
+
+def check_ancf_options(comm):
+    """Every ``-ancf_*`` option in the database must have been read by now (after the
+    solvers' set-up); those of the factorisation (``*_mat_*``), read at the first
+    factorisation, are left to PETSc's own end-of-run report. Raises ArgError naming the
+    first unread one and the closest valid option."""
+    from petsc4py import PETSc
+
+    opts = PETSc.Options()
+    ours = [k for k in opts.getAll() if k.startswith("ancf_")]
+    used = {k for k in ours if opts.used(k)}
+    unused = sorted(k for k in ours if k not in used and "_mat_" not in k)
+    if not unused:
+        return
+    from .solvers.dynamic import REAL_OPTIONS
+
+    valid = set(used)
+    for pre in ("ancf_dyn_", "ancf_static_"):
+        valid |= {pre + c for c in COMMON_PETSC}
+    valid |= {"ancf_dyn_" + k for k in REAL_OPTIONS} | {"ancf_static_min_increment"}
+    bad = unused[0]
+    read = {k.split("_")[1] for k in used}
+    pre = "_".join(bad.split("_")[:2])  # ancf_dyn | ancf_static | ...
+    if pre.split("_")[-1] not in read and read:
+        other = f"ancf_{sorted(read)[0]}"
+        suffix = bad[len(pre):]
+        raise ArgError(f"-{bad}: this scene's solver reads -{other}_* options, not -{pre}_*; "
+                       f"did you mean -{other}{suffix}?")
+    valid.discard(bad)
+    m = difflib.get_close_matches(bad, sorted(valid), n=1, cutoff=0.6)
+    hint = f"did you mean -{m[0]}?" if m else "ancf-ufl run SCENE -help lists ours"
+    more = f" (and {len(unused) - 1} more)" if len(unused) > 1 else ""
+    raise ArgError(f"-{bad}{more}: no solver of this scene reads it; {hint}")
