@@ -150,12 +150,12 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
            output_times=None, points=("a2", "a3", "a4"), progress=None):
     """Deployment dynamics with generalized-alpha until t_end or theta <= theta_final.
 
-    Records, at ``output_times`` (default every 10 ms), position, velocity
-    and acceleration of the named ``points``, theta and the largest joint
-    gap (``result["hinge_gap"]``, :meth:`BeamModel.joint_gap`). The angle is checked every step; the step that passes theta_final
-    ends the run and the crossing time is interpolated linearly. A failed
-    step ends the run too (``result["stopped"]`` says why, the history up to
-    the last good step is kept). Returns a dict of plain lists.
+    Records, at ``output_times`` (default every 10 ms), position, velocity and
+    acceleration of the named ``points``, theta and the largest joint gap
+    (``result["hinge_gap"]``, :meth:`BeamModel.joint_gap`). The angle is checked every
+    step; the step that passes theta_final ends the run and the crossing time is
+    interpolated linearly. A failed step ends the run too (``result["stopped"]`` says
+    why, the history up to the last good step is kept). Returns a dict of plain lists.
     """
     t_start = time.perf_counter()
     _number("t_end", t_end, 0.0, math.inf, "end time in s, e.g. 15")
