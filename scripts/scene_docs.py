@@ -117,7 +117,7 @@ API = [
     ('`[drive] type = "prescribed", duration, theta_end`',
      '`array.drive_prescribed(y_a1)` with the quintic `smooth_step` from theta0 to theta_end'),
     ('`kind = "framework"`, `[geometry] file` (gmsh `.msh`, the convention in `meshes/README.md`)',
-     '`model_from_gmsh(path=...)`, `locate_points`, `join` for every point on 2+ bars'),
+     '`Framework.from_gmsh(path=...)`, `locate()`, `join` for every point on 2+ bars'),
     ('`[[supports]] point, type = pin / clamp / slider_x / slider_y`',
      '`pin`, `clamp`, `slider(..., "x")` (moves along x), `slider(..., "y")`'),
     ('`[[forces]] point, value`',
@@ -132,7 +132,7 @@ API = [
     ('`[solver] type = "static", linear, min_increment`',
      '`StaticSolver(model, linear, min_increment=...).solve()`'),
     ('`[solver] type = "dynamic", dt, t_end, rho_inf, theta_final, energy_tol`',
-     '`GeneralizedAlpha(BeamProblem(model), dt, rho_inf)`, stepped with `march` (scissor '
+     '`dynamic_run(model, dt, rho_inf)`, stepped with `march` (scissor '
      'arrays stop at `theta_final`, degrees; the run stops if the energy balance breaks '
      'by more than `energy_tol`)'),
     ('`[output] every, points, vtx, vtx_every, energies`',
