@@ -51,10 +51,7 @@ class Simulation:
             cols += [f"{p}_{c}" for c in ("x", "y", "vx", "vy", "ax", "ay", "thickness")]
         if self.scene["output"]["energies"]:
             cols += ["kinetic", "strain", "gravity", "work"]
-        cols += ["hinge_gap"]
-        if self.array is not None:
-            cols += ["theta"]
-        return cols
+        return [*cols, "hinge_gap", *self.kind.columns]
 
     def _row(self, t, q, v=None, a=None, energies=None, work=0.0):
         m = self.model
@@ -73,8 +70,8 @@ class Simulation:
             row += list(energies) if energies is not None else [0.0, m.strain_energy(), 0.0]
             row.append(work)
         row.append(m.joint_gap(q))
-        if self.array is not None:
-            row.append(self.array.deploy_angle(q))
+        if self.kind.columns:
+            row += self.kind.row_values(self, q)
         return row
 
     def run(self, results, progress=None, checkpoint_every=0, restart=None, stop=None,
@@ -208,7 +205,7 @@ class Simulation:
                 raise ConvergenceError(f"the state is not finite at t = {ga.t:.6g} s", ga.t)
             results.mark_good(ga)
 
-        th_f = None if sol["theta_final"] is None else math.radians(sol["theta_final"])
+        done = self.kind.end_condition(self)
 
         def after_step(ga):
             if progress is not None:
@@ -220,10 +217,7 @@ class Simulation:
                 return INTERRUPTED
             # no NaN check here (a reduction per step): a NaN or Inf in the state makes the
             # next residual non-finite, which SNES reports as a divergence (ConvergenceError)
-            if th_f is not None and self.array is not None and \
-                    self.array.deploy_angle(ga.q) <= th_f:
-                return "theta_final"
-            return None
+            return None if done is None else done(ga.q)
 
         import ancf_ufl
 

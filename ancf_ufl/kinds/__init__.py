@@ -40,6 +40,8 @@ class SceneKind:
     points: tuple | None = None
     solver = "dynamic"
     list_tables = False
+    #: names of the kind's own columns of an output row (after ``hinge_gap``)
+    columns: tuple = ()
 
     def spec(self) -> dict:
         """The schema as the scene parser reads it: the kind's tables, points, solver."""
@@ -64,6 +66,15 @@ class SceneKind:
         elements_per_bar : int
         """
         raise NotImplementedError
+
+    def row_values(self, sim, q) -> list:
+        """The values of :attr:`columns` for the state q (a reduced vector or Function)."""
+        return []
+
+    def end_condition(self, sim):
+        """None, or a callable ``done(q)`` checked after every step of a dynamic run: a
+        non-empty string it returns ends the run (that reason is reported)."""
+        return None
 
     def default_points(self, sim) -> list:
         """The output points when the scene names none."""

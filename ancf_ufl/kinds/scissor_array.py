@@ -21,6 +21,7 @@ class ScissorArrayKind(SceneKind):
              "duration": (NUM, 50.0, (0.0, 1e9)),
              "theta_end": (NUM, 10.0, (0.0, 90.0))}
     points = None  # a1..a_{n+1}, b1..b_{n+1}, e1..e_n
+    columns = ("theta",)
 
     def check(self, tables):
         sol, geo = tables["solver"], tables["geometry"]
@@ -48,6 +49,17 @@ class ScissorArrayKind(SceneKind):
         y0 = geo["length"] * math.sin(math.radians(geo["theta0"]))
         y1 = geo["length"] * math.sin(math.radians(dr["theta_end"]))
         a.drive_prescribed(slider_ramp(y0, y1, dr["duration"]))
+
+    def row_values(self, sim, q):
+        return [sim.array.deploy_angle(q)]
+
+    def end_condition(self, sim):
+        """The deploy angle reaching solver.theta_final (degrees), when given."""
+        th = sim.scene["solver"]["theta_final"]
+        if th is None:
+            return None
+        th_f, angle = math.radians(th), sim.array.deploy_angle
+        return lambda q: "theta_final" if angle(q) <= th_f else None
 
     def default_points(self, sim):
         return [f"a{i}" for i in range(2, sim.array.n + 2)]
