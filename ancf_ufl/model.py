@@ -33,9 +33,9 @@ from .energy import Material, constitutive_constants
 from .errors import ModelError
 from .forms import Forms
 from .framework import BarElements, Framework
+from .loads import SupportsAndLoads
 from .sections import Section
-from .space import DOF_KINDS, Space
-from .thermal import ThermalStrain
+from .space import Space
 
 __all__ = ["DELEGATED", "BeamModel", "ModelError"]
 
@@ -58,7 +58,7 @@ DELEGATED = {
 }
 
 
-class BeamModel:
+class BeamModel(SupportsAndLoads):
     """Bars of planar ANCF beam elements in one mixed function space.
 
     Parameters
@@ -128,16 +128,7 @@ class BeamModel:
         self.framework = framework
         self.comm = framework.comm
         self.space = Space(framework)
-        self.thermal_strain: ThermalStrain | None = None
-        self._fixed_nodes: dict[tuple, float | None] = {}
-        self._prescribed: dict[tuple, object] = {}
-        self._joints: list[list[tuple]] = []
-        self._joint_names: list[str] = []
-        self._forces: list[tuple[int, float, np.ndarray]] = []
-        self._moments: list[tuple[int, float, float]] = []
-        self._line_loads: list[tuple[int, np.ndarray]] = []
-        self._forms: Forms | None = None
-        self._system: ConstrainedSystem | None = None
+        super().__init__()
 
     def __getattr__(self, name):
         """The attributes of the model's parts listed in :data:`DELEGATED`."""
@@ -147,130 +138,6 @@ class BeamModel:
             raise AttributeError(f"{type(self).__name__!r} object has no attribute "
                                  f"{name!r}") from None
         return getattr(getattr(self, part), attr)
-
-    # -- supports and loads --------------------------------------------------
-    def fix(self, bar, fraction, kinds=("r",), components=(0, 1), value=None):
-        """Fix nodal coordinates (Dirichlet): at their reference values, or at ``value``.
-
-        ``value`` (x, y) prescribes the coordinate, for one kind only: e.g. a
-        rotated section vector r_y at a beam end (displacement-controlled
-        bending, paper Table 3).
-        """
-        if value is not None and len(kinds) != 1:
-            raise ModelError("fix(..., value=...) prescribes one kind of coordinate at a time")
-        self.framework.check_node(bar, fraction)
-        for k in kinds:
-            if k not in DOF_KINDS:
-                raise ModelError(f"DOF kind {k!r}: allowed {list(DOF_KINDS)}")
-            self.space.dofs(bar, fraction, k)  # the kind must exist at that node
-            for c in components:
-                if c not in (0, 1):
-                    raise ModelError(f"component={c!r}: allowed 0 (x) or 1 (y)")
-                v = None if value is None else float(value[c])
-                self._fixed_nodes[(int(bar), float(fraction), k, int(c))] = v
-        self._forms = self._system = None
-
-    def clamp(self, bar, fraction):
-        """Clamped end: r and r_y fixed (paper Eq. 39-40 assume this)."""
-        self.fix(bar, fraction, kinds=("r", "r_y"))
-
-    def pin(self, bar, fraction):
-        """Pinned to the ground: position fixed, slopes free."""
-        self.fix(bar, fraction, kinds=("r",))
-
-    def slider(self, bar, fraction, direction):
-        """A slider: the node moves along the global axis ``direction`` ("x" or "y") only."""
-        if direction not in ("x", "y"):
-            raise ModelError(f"slider direction={direction!r}: allowed 'x' or 'y'")
-        self.fix(bar, fraction, kinds=("r",), components=(1 if direction == "x" else 0,))
-
-    def prescribe(self, bar, fraction, component, position):
-        """Prescribed motion: coordinate ``component`` of r at a node equals position(t) (m).
-
-        ``position`` is a callable of time returning the absolute coordinate;
-        a drive such as the experiment's motor and ball screw (paper §7.2).
-        """
-        if not callable(position):
-            raise ModelError("prescribe(..., position): must be a callable t -> coordinate (m)")
-        if component not in (0, 1):
-            raise ModelError(f"component={component!r}: allowed 0 (x) or 1 (y)")
-        self.framework.check_node(bar, fraction)
-        self._prescribed[(int(bar), float(fraction), "r", int(component))] = position
-        self._forms = self._system = None
-
-    def join(self, nodes, name=""):
-        """A pin joint: the positions r of the given (bar, s/L) nodes are equal; slopes free.
-
-        The nodes must coincide in the reference configuration and belong to
-        different bars; a node can be in one joint only.
-        """
-        nodes = [(self.framework.check_bar(b), float(f)) for b, f in nodes]
-        label = name or f"joint {len(self._joints)}"
-        if len(nodes) < 2:
-            raise ModelError(f"{label}: a pin joint needs at least two bar nodes, got {len(nodes)}")
-        for b, f in nodes:
-            self.framework.check_node(b, f)
-        if len({b for b, _ in nodes}) != len(nodes):
-            raise ModelError(f"{label}: each bar may enter a joint once; got bars "
-                             f"{[b for b, _ in nodes]}")
-        p = [self.framework.bars[b].point(f) for b, f in nodes]
-        scale = max(bar.length for bar in self.framework.bars)
-        for (b, f), pi in zip(nodes[1:], p[1:], strict=False):
-            d = float(np.linalg.norm(pi - p[0]))
-            if d > 1e-9 * scale:
-                raise ModelError(
-                    f"{label}: node (bar {b}, s/L={f:g}) at {tuple(pi)} is {d:.3g} m from "
-                    f"(bar {nodes[0][0]}, s/L={nodes[0][1]:g}) at {tuple(p[0])}; joined nodes "
-                    "must coincide in the reference configuration")
-        used = {n: k for k, js in enumerate(self._joints) for n in js}
-        for n in nodes:
-            if n in used:
-                raise ModelError(f"{label}: node (bar {n[0]}, s/L={n[1]:g}) is already in "
-                                 f"{self._joint_names[used[n]]}; list all its bars in one joint")
-        self._joints.append(nodes)
-        self._joint_names.append(label)
-        self._forms = self._system = None
-
-    def add_force(self, bar, fraction, force):
-        """A point force (N) at a node; it scales with the load factor."""
-        f = np.asarray(force, dtype=float)
-        if f.shape != (2,) or not np.all(np.isfinite(f)):
-            raise ModelError(f"force={force!r}: must be 2 finite numbers (Fx, Fy) in N")
-        self.framework.check_node(bar, fraction)
-        self._forces.append((int(bar), float(fraction), f))
-        self._forms = self._system = None
-
-    def add_line_load(self, bar, load):
-        """A distributed load (N/m) along the whole of a bar, in global (x, y); scales with
-        the load factor. Its work is the integral of q . r_c over the bar."""
-        f = np.asarray(load, dtype=float)
-        if f.shape != (2,) or not np.all(np.isfinite(f)):
-            raise ModelError(f"line load={load!r}: must be 2 finite numbers (qx, qy) in N/m")
-        self._line_loads.append((self.framework.check_bar(bar), f))
-        self._forms = self._system = None
-
-    def add_moment(self, bar, fraction, moment):
-        """A point moment (N m, counter-clockwise) at a bar end (s/L = 0 or 1).
-
-        Its potential is -M theta(r_y) with theta = atan2(-r_y1, r_y2), the
-        section's rotation: the generalised force is M (-r_y2, r_y1)/|r_y|^2.
-        """
-        if fraction not in (0, 0.0, 1, 1.0):
-            raise ModelError(f"moment at s/L={fraction}: moments act at bar ends (0 or 1)")
-        if not math.isfinite(float(moment)):
-            raise ModelError(f"moment={moment!r}: must be a finite number (N m)")
-        self._moments.append((self.framework.check_bar(bar), float(fraction), float(moment)))
-        self._forms = self._system = None
-
-    def add_thermal_strain(self, alpha, mean=0.0, gradient=0.0, transverse=False):
-        """Thermal strain alpha dT, dT = mean + y gradient, in the energy (ancf_ufl.thermal).
-
-        Returns the :class:`ancf_ufl.thermal.ThermalStrain`; call before compile().
-        """
-        self.thermal_strain = ThermalStrain(self.space.mesh, alpha, mean, gradient, transverse)
-        self._forms = self._system = None
-        return self.thermal_strain
-
 
     def set_time(self, t: float):
         """Time-dependent data at time t: prescribed motions and thermal fields (the
