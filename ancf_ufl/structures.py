@@ -57,7 +57,32 @@ def _number(name, v, lo, hi, hint, open_lo=True, open_hi=True):
 
 
 class ScissorArray:
-    """A linear array of ``n`` scissor-like elements as a flexible ANCF model."""
+    """A linear array of ``n`` scissor-like elements as a flexible ANCF model.
+
+    Parameters
+    ----------
+    n : int
+        Number of SLEs (the paper: 3).
+    length : float
+        Bar length, m.
+    theta0 : float
+        Initial deploy angle, degrees in (0, 90).
+    section, material
+        Default the paper's 10 x 10 x 0.4 mm tube and Table 4 steel.
+    elements_per_bar : int
+    element, poisson, gravity, quadrature_degree, section_points
+        As for :class:`~ancf_ufl.model.BeamModel`.
+    comm : MPI communicator
+    mesh_file : path-like, optional
+        A gmsh file of this array (meshes/README.md); default: built in gmsh here.
+
+    Attributes
+    ----------
+    model : BeamModel
+        With the pin joints, b1 pinned and a1 on a Y slider.
+    nodes : dict
+        {point name: [(bar, s/L), ...]} of the named points a_i, b_i, e_i.
+    """
 
     def __init__(self, n=3, length=1.0, theta0=80.0, section: Section | None = None,
                  material: Material = TABLE4, elements_per_bar=1, element="nonlocking",

@@ -15,15 +15,28 @@ INTERRUPTED = "interrupted"  # the reason that ends march() without a last row
 def march(ga, t_end, output_times, record, after_step=None):
     """Steps of ``ga`` from its time to t_end; returns why it stopped.
 
-    ``record(t, q, v, a)`` runs at every output time at or after the start
-    (fixed steps: the first step at or past it; adaptive steps land on it),
-    ``after_step(ga)`` after every accepted step: a non-empty string it
-    returns stops the run (the state is recorded once more, except for
-    :data:`INTERRUPTED`: an interrupted run continues later on the same output
-    times). A failed step
-    stops with "diverged: ..." (the exception in ``ga.last_error``) and the
-    last good state in ``ga``. Returns "t_end", the after_step reason or the
-    divergence.
+    Parameters
+    ----------
+    ga : ancf_ufl.solvers.dynamic.GeneralizedAlpha
+        At its current state (its time ``ga.t`` is the start).
+    t_end : float
+        End time, s.
+    output_times : iterable of float
+        ``record`` runs at each of them at or after the start (fixed steps: the first
+        step at or past it; adaptive steps land on it); several due at one step give one
+        record.
+    record : callable
+        ``record(t, q, v, a)`` with the integrator's complete reduced vectors.
+    after_step : callable, optional
+        ``after_step(ga)`` after every accepted step: a non-empty string it returns
+        stops the run (the state is recorded once more, except for :data:`INTERRUPTED`:
+        an interrupted run continues later on the same output times).
+
+    Returns
+    -------
+    str
+        "t_end", the after_step reason, or "diverged: ..." for a failed step (the
+        exception in ``ga.last_error``, the last good state in ``ga``).
     """
     outs = sorted(float(t) for t in output_times)
     eps = 1e-6 * ga.dt  # accumulated round-off of t over many steps

@@ -115,7 +115,22 @@ def create_snes(comm, prefix, owner, b, A):
 
 
 class StaticSolver:
-    """Newton-Raphson with adaptive load stepping for a BeamModel."""
+    """Newton-Raphson with adaptive load stepping for a BeamModel.
+
+    Parameters
+    ----------
+    model : ancf_ufl.model.BeamModel
+        Compiled here if it is not; its forms and constrained system are used.
+    linear : bool
+        One Newton step from the reference configuration (SNES ``ksponly``).
+    prefix : str
+        PETSc options prefix.
+    initial_increment, min_increment, max_increment : float
+        Load-factor increments in (0, 1]: the first, the smallest before giving up
+        (``-<prefix>min_increment`` overrides), the largest.
+    easy_iterations : int
+        An increment that converged in this many Newton iterations or fewer grows by 1.5.
+    """
 
     def __init__(self, model, linear=False, prefix=PREFIX, initial_increment=1.0,
                  min_increment=1e-4, max_increment=1.0, easy_iterations=6):
@@ -176,7 +191,18 @@ class StaticSolver:
     def solve(self, load_factor: float = 1.0, on_step=None):
         """Bring the load factor from its current value to ``load_factor``.
 
-        ``on_step(lambda)`` is called after each converged increment.
+        Parameters
+        ----------
+        load_factor : float
+            The target lambda.
+        on_step : callable, optional
+            ``on_step(lambda)`` after each converged increment (``model.q`` is its state).
+
+        Returns
+        -------
+        dolfinx.fem.Function
+            ``model.q``. Raises ConvergenceError (with the load factor reached) when the
+            increment falls below ``min_increment``.
         """
         m = self.model
         if self.linear:
