@@ -123,7 +123,7 @@ def check_ancf_options(comm):
     unused = sorted(k for k in ours if k not in used and "_mat_" not in k)
     if not unused:
         return
-    from .solvers.dynamic import REAL_OPTIONS
+    from .solvers.settings import REAL_OPTIONS
 
     valid = set(used)
     for pre in ("ancf_dyn_", "ancf_static_"):

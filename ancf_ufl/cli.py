@@ -83,7 +83,7 @@ class Progress:
 def _validate(args, petsc_args):
     """Scene, options and the output folder, checked before anything is built."""
     from .scene import SceneError, load_scene
-    from .solvers.dynamic import time_setting
+    from .solvers.settings import time_setting
 
     if args.checkpoint_every < 0:
         raise ArgError(f"--checkpoint-every {args.checkpoint_every}: must be >= 0 (0: off)")

@@ -143,8 +143,8 @@ class Simulation:
     def _run_dynamic(self, results, sol, progress, checkpoint_every, restart, stop,
                      after_setup):
         from .solvers.driver import dynamic_run
-        from .solvers.dynamic import real_option
         from .solvers.march import INTERRUPTED, march
+        from .solvers.settings import real_option
         from .solvers.static import ConvergenceError
 
         m = self.model

@@ -8,8 +8,9 @@ or a default.
 """
 
 from .driver import dynamic_run
-from .dynamic import GeneralizedAlpha, chung_hulbert, time_setting
+from .dynamic import GeneralizedAlpha, chung_hulbert
 from .problem import BeamProblem, InertiaProblem, Problem
+from .settings import time_setting
 from .static import ConvergenceError, StaticSolver
 
 __all__ = ["BeamProblem", "ConvergenceError", "GeneralizedAlpha", "InertiaProblem", "Problem",

@@ -42,15 +42,13 @@ import time
 
 from petsc4py import PETSc
 
-from .march import INTERRUPTED, march
+from .march import march
 from .problem import InertiaProblem, Problem
+from .settings import PREFIX, real_option, time_setting
 from .static import ConvergenceError, create_snes, factorise_with_plain_solve, set_default_options
-from .static import real_option as static_real_option
 
-__all__ = ["INTERRUPTED", "ConvergenceError", "GeneralizedAlpha", "chung_hulbert", "march",
-           "real_option", "time_setting"]
+__all__ = ["GeneralizedAlpha", "chung_hulbert"]
 
-PREFIX = "ancf_dyn_"
 LAG = 20  # Jacobian lag of the default modified Newton (fixed steps)
 DEFAULTS = {
     "snes_type": "newtonls",
@@ -61,28 +59,6 @@ DEFAULTS = {
     "snes_max_it": 25,
     "ksp_type": "preonly",
 }  # the PC (LU, or substructuring LU on several ranks) is chosen in GeneralizedAlpha
-
-
-# The real-valued options this module reads: (lowest, highest, lowest included)
-REAL_OPTIONS = {"dt": (0.0, math.inf, False), "t_end": (0.0, math.inf, False),
-                "rho_inf": (0.0, 1.0, True), "adapt_tol": (0.0, math.inf, False),
-                "dt_min": (0.0, math.inf, False), "dt_max": (0.0, math.inf, False),
-                "energy_tol": (0.0, math.inf, False)}
-
-
-def real_option(name: str, default, prefix=PREFIX):
-    """The PETSc option ``-<prefix><name>`` as a float (``default`` when absent), checked
-    against its range in :data:`REAL_OPTIONS` by :func:`ancf_ufl.solvers.static.real_option`:
-    a missing or non-numeric value, or one out of range, raises ValueError."""
-    return static_real_option(prefix + name, default, REAL_OPTIONS[name])
-
-
-def time_setting(name: str, given, default: float, prefix=PREFIX) -> float:
-    """A time-integration setting: the value given (e.g. a command-line flag) if not None,
-    else the PETSc option ``-<prefix><name>`` (dt, t_end, rho_inf), else the default."""
-    if given is not None:
-        return float(given)
-    return real_option(name, default, prefix)
 
 
 def chung_hulbert(rho_inf: float):

@@ -1,0 +1,36 @@
+"""The settings of a dynamic run read from PETSc options: one resolver for all of them.
+
+dt, t_end and rho_inf come from a value given in Python or on a command line, else the
+PETSc option ``-ancf_dyn_<name>``, else a default (:func:`time_setting`); the
+integrator's other real-valued options (adaptive steps, the energy tolerance) are read
+with the same range checks (:func:`real_option`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .static import real_option as static_real_option
+
+PREFIX = "ancf_dyn_"
+
+# The real-valued options of a dynamic run: (lowest, highest, lowest included)
+REAL_OPTIONS = {"dt": (0.0, math.inf, False), "t_end": (0.0, math.inf, False),
+                "rho_inf": (0.0, 1.0, True), "adapt_tol": (0.0, math.inf, False),
+                "dt_min": (0.0, math.inf, False), "dt_max": (0.0, math.inf, False),
+                "energy_tol": (0.0, math.inf, False)}
+
+
+def real_option(name: str, default, prefix=PREFIX):
+    """The PETSc option ``-<prefix><name>`` as a float (``default`` when absent), checked
+    against its range in :data:`REAL_OPTIONS` by :func:`ancf_ufl.solvers.static.real_option`:
+    a missing or non-numeric value, or one out of range, raises ValueError."""
+    return static_real_option(prefix + name, default, REAL_OPTIONS[name])
+
+
+def time_setting(name: str, given, default: float, prefix=PREFIX) -> float:
+    """A time-integration setting: the value given (e.g. a command-line flag) if not None,
+    else the PETSc option ``-<prefix><name>`` (dt, t_end, rho_inf), else the default."""
+    if given is not None:
+        return float(given)
+    return real_option(name, default, prefix)
