@@ -33,10 +33,13 @@ from mpi4py import MPI
 
 from .bars import Bar
 from .energy import TABLE4, Material
-from .gmsh_io import build_gmsh_model, locate_points, model_from_gmsh
-from .model import BeamModel, ModelError
+from .errors import ModelError
+from .framework import Framework
+from .gmsh_io import build_gmsh_model
+from .model import BeamModel
 from .sections import HollowSection, Section
-from .solvers.dynamic import BeamProblem, GeneralizedAlpha, march
+from .solvers.driver import dynamic_run
+from .solvers.march import march
 
 PAPER_SECTION = HollowSection(b=0.01, h=0.01, t=0.0004)
 
@@ -54,7 +57,32 @@ def _number(name, v, lo, hi, hint, open_lo=True, open_hi=True):
 
 
 class ScissorArray:
-    """A linear array of ``n`` scissor-like elements as a flexible ANCF model."""
+    """A linear array of ``n`` scissor-like elements as a flexible ANCF model.
+
+    Parameters
+    ----------
+    n : int
+        Number of SLEs (the paper: 3).
+    length : float
+        Bar length, m.
+    theta0 : float
+        Initial deploy angle, degrees in (0, 90).
+    section, material
+        Default the paper's 10 x 10 x 0.4 mm tube and Table 4 steel.
+    elements_per_bar : int
+    element, poisson, gravity, quadrature_degree, section_points
+        As for :class:`~ancf_ufl.model.BeamModel`.
+    comm : MPI communicator
+    mesh_file : path-like, optional
+        A gmsh file of this array (meshes/README.md); default: built in gmsh here.
+
+    Attributes
+    ----------
+    model : BeamModel
+        With the pin joints, b1 pinned and a1 on a Y slider.
+    nodes : dict
+        {point name: [(bar, s/L), ...]} of the named points a_i, b_i, e_i.
+    """
 
     def __init__(self, n=3, length=1.0, theta0=80.0, section: Section | None = None,
                  material: Material = TABLE4, elements_per_bar=1, element="nonlocking",
@@ -73,25 +101,24 @@ class ScissorArray:
         self.comm = comm
         bars, points = self.geometry(elements_per_bar)
         if mesh_file is None:
-            bars, points, mesh, cell_bar = model_from_gmsh(
-                comm, builder=lambda: build_gmsh_model(bars, points, "scissor_array"))
+            fw = Framework.from_gmsh(comm, builder=lambda: build_gmsh_model(bars, points,
+                                                                            "scissor_array"),
+                                     element=element)
         else:
-            want = points
-            bars, points, mesh, cell_bar = model_from_gmsh(comm, path=mesh_file)
+            fw = Framework.from_gmsh(comm, path=mesh_file, element=element)
             scale = self.length
-            bad = [k for k in want if k not in points
-                   or np.linalg.norm(np.subtract(points[k], want[k])) > 1e-9 * scale]
+            bad = [k for k in points if k not in fw.points
+                   or np.linalg.norm(np.subtract(fw.points[k], points[k])) > 1e-9 * scale]
             if bad:
                 raise ModelError(
                     f"mesh_file={mesh_file}: its points {', '.join(bad)} are not those of an "
                     f"array with n={self.n}, length={self.length:g}, theta0={self.theta0_deg:g}; "
                     "pass the parameters the file was made with (see meshes/README.md)")
-        self.model = BeamModel(bars, element, material, self.section, poisson=poisson,
+        self.model = BeamModel(fw.bars, element, material, self.section, poisson=poisson,
                                quadrature_degree=quadrature_degree, section_points=section_points,
-                               gravity=gravity, comm=comm, mesh=mesh, cell_bar=cell_bar)
-        el = self.model.element
-        self.nodes = locate_points(bars, points, lambda k: el.node_fractions(bars[k].elements))
-        self.points = points
+                               gravity=gravity, comm=comm, framework=fw)
+        self.nodes = fw.locate()
+        self.points = fw.points
         for name, nodes in self.nodes.items():
             if len(nodes) >= 2:
                 self.model.join(nodes, name)
@@ -133,10 +160,6 @@ class ScissorArray:
         a1, b2 = self.model.values([self.node("a1"), self.node("b2")], "r", f)
         return math.atan2(a1[1] - b2[1], b2[0] - a1[0])
 
-    def hinge_gap(self, f=None) -> float:
-        """Largest distance between nodes of one joint (0 up to round-off)."""
-        return self.model.joint_gap(f)
-
     # -- drives ---------------------------------------------------------------
     def drive_force(self, force_y=-0.1):
         """Constant force along Y at a1 (paper §7.1: F = -0.1 N)."""
@@ -152,12 +175,12 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
            output_times=None, points=("a2", "a3", "a4"), progress=None):
     """Deployment dynamics with generalized-alpha until t_end or theta <= theta_final.
 
-    Records, at ``output_times`` (default every 10 ms), position, velocity
-    and acceleration of the named ``points``, theta and the largest hinge
-    gap. The angle is checked every step; the step that passes theta_final
-    ends the run and the crossing time is interpolated linearly. A failed
-    step ends the run too (``result["stopped"]`` says why, the history up to
-    the last good step is kept). Returns a dict of plain lists.
+    Records, at ``output_times`` (default every 10 ms), position, velocity and
+    acceleration of the named ``points``, theta and the largest joint gap
+    (``result["hinge_gap"]``, :meth:`BeamModel.joint_gap`). The angle is checked every
+    step; the step that passes theta_final ends the run and the crossing time is
+    interpolated linearly. A failed step ends the run too (``result["stopped"]`` says
+    why, the history up to the last good step is kept). Returns a dict of plain lists.
     """
     t_start = time.perf_counter()
     _number("t_end", t_end, 0.0, math.inf, "end time in s, e.g. 15")
@@ -165,13 +188,8 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
         _number("theta_final", theta_final, -math.pi / 2, array.theta0,
                 f"final deploy angle in rad, below theta0 = {array.theta0:.4g}")
     model = array.model
-    problem = BeamProblem(model)
-    ga = GeneralizedAlpha(problem, dt=dt, rho_inf=rho_inf)
-    q0 = model.create_vector()
-    with q0.localForm() as ql:  # from the reference configuration, whatever model.q holds
-        ql.array[:model.n_owned] = model.q0.x.array[:model.n_owned]
-    ga.set_initial_state(q0)
-    q0.destroy()
+    # from the reference configuration, whatever model.q holds
+    ga = dynamic_run(model, dt, rho_inf, start=model.q0)
     if output_times is None:
         output_times = np.arange(0.0, t_end + 0.5 * dt, 0.01)
     outs = sorted(float(t) for t in output_times)
@@ -186,7 +204,7 @@ def deploy(array: ScissorArray, dt=1e-3, rho_inf=None, t_end=60.0, theta_final=N
     def record(t, q, v, a):
         times.append(t)
         thetas.append(array.deploy_angle(q))
-        gaps.append(array.hinge_gap(q))
+        gaps.append(model.joint_gap(q))
         for p in points:
             node = array.node(p)
             r, vel, acc = (model.value(*node, "r", f) for f in (q, v, a))

@@ -129,8 +129,8 @@ MUTANTS = [
     M("initial-acceleration", "self.b.scale(-1.0)", "self.b.scale(1.0)",
       f"{DYN} -k second_order", "the consistent initial acceleration with the wrong sign"),
     # -- loads, supports, joints (model) -------------------------------------------------------
-    M("gravity-sign", "return -self.material.rho * (A0 * ufl.dot(g, rc)",
-      "return self.material.rho * (A0 * ufl.dot(g, rc)", f"{DYN} {CLI} -k rigid_limit or "
+    M("gravity-sign", "return -m.material.rho * (A0 * ufl.dot(g, rc)",
+      "return m.material.rho * (A0 * ufl.dot(g, rc)", f"{DYN} {CLI} -k rigid_limit or "
       "nearly_rigid",
       "gravity pointing up"),
     M("moment-angle", "theta = ufl.atan2(-ry[0], ry[1])", "theta = ufl.atan2(ry[0], ry[1])",
@@ -184,8 +184,8 @@ MUTANTS = [
     M("work-reference", "return float(np.sum(self.f * (r - self.r0)))",
       "return float(np.sum(self.f * r))", f"{CLI} -k work_is",
       "the work of the forces without the start position"),
-    M("thickness-column", "th = self.section.height * float(np.linalg.norm(",
-      "th = self.section.height * float(np.sum(", f"{CLI} -k nearly_rigid",
+    M("thickness-column", "return self.section.height * float(np.linalg.norm(",
+      "return self.section.height * float(np.sum(", f"{CLI} -k nearly_rigid",
       "the thickness from the sum, not the length, of r_y"),
     M("scene-nu-range", '"nu": (0.0, 0.5, "[)"', '"nu": (0.0, 0.5, "[]"',
       f"{CLI} -k material_ranges", "nu = 0.5 accepted (incompressible: lambda infinite)"),
@@ -199,8 +199,8 @@ MUTANTS = [
     M("restart-velocity", 'for name, vec in zip("qva", (ga.q, ga.v, ga.a), strict=True):',
       'for name, vec in zip("qa", (ga.q, ga.a), strict=True):', f"{CLI} -k checkpoint_restart",
       "a restart that starts from rest (the checkpoint's velocities not read back)"),
-    M("restart-steps", 'ga.t, ga.steps = float(data["t"]), int(data["steps"])',
-      'ga.t, ga.steps = float(data["t"]), 0', f"{CLI} -k checkpoint_restart",
+    M("restart-steps", 'ga.restore(float(data["t"]), int(data["steps"]), int(data["newton"]))',
+      'ga.restore(float(data["t"]), 0, int(data["newton"]))', f"{CLI} -k checkpoint_restart",
       "a restarted run counts its steps from zero"),
     M("joint-component", "rows[(int(g[0]), int(o[0]))] = [(master[(j, comp)], 1.0)]",
       "rows[(int(g[0]), int(o[0]))] = [(master[(j, 1 - comp)], 1.0)]",
