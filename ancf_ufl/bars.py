@@ -18,7 +18,20 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Bar:
-    """A straight bar from p0 to p1, meshed with ``elements`` beam elements."""
+    """A straight bar from p0 to p1, meshed with ``elements`` beam elements.
+
+    Parameters
+    ----------
+    p0, p1 : (float, float)
+        Start and end point (m), distinct. The bar's s runs from p0 (s/L = 0) to p1
+        (s/L = 1): nodes are addressed as (bar index, s/L) throughout the package.
+    elements : int
+        Cells along the bar, 1..100000, of equal length, ordered from p0 to p1.
+    name : str
+        A label used in messages (e.g. the gmsh physical name).
+    element : {"nonlocking", "classical"} or None
+        The element of this bar; None takes the model's default.
+    """
 
     p0: tuple
     p1: tuple

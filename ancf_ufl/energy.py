@@ -65,10 +65,19 @@ def in_interval(value: float, lo: float, hi: float, brackets: str) -> bool:
 
 @dataclass(frozen=True)
 class Material:
-    """Linear elastic material: Young's modulus E (Pa), Poisson's ratio nu, density rho (kg/m^3).
+    """Linear elastic material of the St. Venant-Kirchhoff law (Eq. 27-30).
 
-    Allowed: E in (0, 1e15), nu in [0, 0.5), rho in [0, 1e6) (:data:`MATERIAL_RANGES`);
-    rho = 0 models no mass and serves static solves only.
+    Parameters
+    ----------
+    E : float
+        Young's modulus (Pa), in (0, 1e15).
+    nu : float
+        Poisson's ratio, in [0, 0.5); how the element uses it is the model's ``poisson``
+        treatment (:func:`constitutive_constants`).
+    rho : float
+        Density (kg/m^3), in [0, 1e6); 0 is a massless model, for static solves only.
+
+    The ranges are :data:`MATERIAL_RANGES`, which the scene's [material] table shares.
     """
 
     E: float

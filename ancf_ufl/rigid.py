@@ -33,7 +33,23 @@ import numpy as np
 
 
 class RigidScissorArray:
-    """One-DOF rigid model of n SLEs; b1 at the origin, a1 sliding on the Y axis."""
+    """One-DOF rigid model of n SLEs; b1 at the origin, a1 sliding on the Y axis.
+
+    Parameters
+    ----------
+    n : int
+        Number of SLEs.
+    length : float
+        Bar length L (m).
+    mass_per_length : float
+        rho A (kg/m) of each bar.
+    rotary_inertia_per_length : float
+        rho I (kg m) of the section, added to each bar's m L^2/12.
+    force_y : float
+        The driving force along Y at a1 (N).
+    gravity : (float, float)
+        m/s^2.
+    """
 
     def __init__(self, n, length, mass_per_length, rotary_inertia_per_length=0.0,
                  force_y=0.0, gravity=(0.0, 0.0)):

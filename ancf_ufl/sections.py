@@ -96,7 +96,15 @@ def _positive(name: str, value, fix: str) -> float:
 
 @dataclass(frozen=True)
 class RectangularSection(Section):
-    """Solid rectangle: width b (out of plane), height h (in the plane, along y)."""
+    """Solid rectangle, centred at y = 0.
+
+    Parameters
+    ----------
+    b : float
+        Width out of the plane (m), > 0.
+    h : float
+        Height in the plane, along the section coordinate y (m), > 0.
+    """
 
     b: float
     h: float
@@ -115,10 +123,17 @@ class RectangularSection(Section):
 
 @dataclass(frozen=True)
 class HollowSection(Section):
-    """Thin-walled rectangular tube: outer width b, outer height h, wall t.
+    """Thin-walled rectangular tube, centred at y = 0.
 
     The paper's scissor bars (section 7.1) are 10 x 10 mm tubes with a 0.4 mm
     wall: ``HollowSection(b=0.01, h=0.01, t=0.0004)``.
+
+    Parameters
+    ----------
+    b, h : float
+        Outer width (out of the plane) and outer height (along y), m, > 0.
+    t : float
+        Wall thickness (m), 0 < t < min(b, h)/2.
     """
 
     b: float

@@ -280,6 +280,12 @@ class GeneralizedAlpha:
         (max norm): if |e| > tol the state stays, dt shrinks and False is
         returned; after an accepted step dt grows or shrinks by
         0.9 (tol/|e|)^(1/3), within [1/5, 2] and [dt_min, dt_max].
+
+        Returns
+        -------
+        bool
+            True when the step was taken (t, q, v, a advanced), False when the adaptive
+            controller rejected it (state unchanged, dt smaller).
         """
         h, b, g = self.dt, self.beta, self.gamma
         # predictor: pred = q + h v + h^2 (1/2 - beta) a ; initial guess x = pred + beta h^2 a
@@ -360,6 +366,21 @@ class GeneralizedAlpha:
         (exactly on it when it is a multiple of dt). Adaptive steps (adapt_tol)
         land on the output times and t_end. Raises ConvergenceError if a step
         fails (the state is the last good one).
+
+        Parameters
+        ----------
+        t_end : float
+            Final time (s).
+        observe : callable, optional
+            ``observe(t, q, v, a)`` with the reduced PETSc vectors (owned entries local to
+            each rank; read them, do not keep them).
+        output_times : sequence of float, optional
+            The times to observe; default the start and every step.
+
+        Returns
+        -------
+        GeneralizedAlpha
+            self, at t_end.
         """
         if output_times is None:
             if observe is not None:
