@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 
 def tip_deflection_euler(F, L, E, I):
     """Eq. 38: F L^3 / (3 E I)."""
@@ -69,3 +71,61 @@ def rigid_pendulum_period(L, theta0):
 
     g = 9.81
     return 4.0 * math.sqrt(2 * L / (3 * g)) * ellipk(math.sin(theta0 / 2) ** 2)
+
+
+def timoshenko_pinned_pinned(n, L, E, G, rho, A, I, kappa=1.0, tension=0.0):
+    """Bending frequency (Hz) of mode n of a simply supported Timoshenko beam, optionally
+    under an axial tension N (acting on the slope of the centre line).
+
+    With w = W sin(k x), psi = Psi cos(k x), k = n pi / L, the equations
+    rho A w_tt = kappa G A (w'' - psi') + N w'', rho I psi_tt = E I psi'' + kappa G A (w' - psi)
+    give det [[kGA k^2 + N k^2 - rho A w^2, -kGA k], [-kGA k, E I k^2 + kGA - rho I w^2]] = 0,
+    a quadratic in omega^2 whose smaller root is the bending one.
+    """
+    k = n * math.pi / L
+    s = kappa * G * A
+    a = rho * A * rho * I
+    b = -((s * k * k + tension * k * k) * rho * I + rho * A * (E * I * k * k + s))
+    c = (s * k * k + tension * k * k) * (E * I * k * k + s) - (s * k) ** 2
+    w2 = (-b - math.sqrt(b * b - 4 * a * c)) / (2 * a)
+    return math.sqrt(w2) / (2 * math.pi)
+
+
+def timoshenko_clamped_free(count, L, E, G, rho, A, I, kappa=1.0):
+    """The first ``count`` bending frequencies (Hz) of a clamped-free Timoshenko beam.
+
+    The equations of :func:`timoshenko_pinned_pinned` (N = 0) at frequency omega are the
+    first-order system z' = B(omega) z, z = (w, w', psi, psi'); z(L) = expm(B L) z(0). The
+    clamp (w = psi = 0 at 0) leaves z1(0), z3(0); the free end asks for zero shear force
+    (w' - psi = 0) and moment (psi' = 0) at L: the 2x2 determinant D(omega) of those rows
+    vanishes at a natural frequency. Its roots are bracketed on a fine grid (from the
+    Euler-Bernoulli estimate) and refined by brentq.
+    """
+    from scipy.linalg import expm
+    from scipy.optimize import brentq
+
+    s = kappa * G * A
+
+    def D(omega):
+        w2 = omega * omega
+        B = np.array([[0, 1, 0, 0], [-rho * A * w2 / s, 0, 0, 1], [0, 0, 0, 1],
+                      [0, -s / (E * I), (s - rho * I * w2) / (E * I), 0]])
+        P = expm(B * L)
+        rows = np.array([P[1] - P[2], P[3]])
+        sub = rows[:, [1, 3]]
+        # scaled: the entries grow like exp(beta L)
+        return np.linalg.det(sub) / (np.linalg.norm(sub[:, 0]) * np.linalg.norm(sub[:, 1]))
+
+    w_eb = math.sqrt(E * I / (rho * A)) / L**2  # omega = (beta L)^2 w_eb, beta L ~ (n - 1/2) pi
+    top = ((count + 0.5) * math.pi) ** 2 * w_eb
+    grid = np.linspace(0.05 * w_eb, top, 400 * count)
+    vals = [D(w) for w in grid]
+    roots = []
+    for i in range(len(grid) - 1):
+        if vals[i] * vals[i + 1] < 0:
+            r = brentq(D, grid[i], grid[i + 1], xtol=1e-14 * grid[i + 1], rtol=1e-15)
+            if abs(D(r)) < 1e-6:  # a sign change through a root, not a pole
+                roots.append(r / (2 * math.pi))
+        if len(roots) == count:
+            break
+    return roots

@@ -1,0 +1,205 @@
+"""Modal analysis (ancf_ufl.modes) against independent references: Timoshenko beam theory
+(ancf_ufl.analytic, no FE code), the axial wave, the tensioned beam, and the free
+vibration of the same structure integrated in time."""
+
+import math
+
+import dolfinx.fem as fem
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection, StaticSolver
+from ancf_ufl.analytic import timoshenko_clamped_free, timoshenko_pinned_pinned
+from ancf_ufl.modes import (
+    ModalSolver,
+    ModesError,
+    displacement_split,
+    lock_drive,
+    modes,
+    path_frequencies,
+)
+from ancf_ufl.structures import ScissorArray
+
+SEC = RectangularSection(0.02, 0.02)
+E, RHO = TABLE1.E, TABLE1.rho
+# the element's law with poisson="zero": G = E/2, shear factor 1; rotary inertia rho I
+TIMO = dict(L=1.0, E=E, G=E / 2, rho=RHO, A=SEC.area, I=SEC.I, kappa=1.0)
+
+
+def _bar(support, nel=32, comm=MPI.COMM_WORLD):
+    m = BeamModel([Bar((0, 0), (1, 0), nel)], "nonlocking", TABLE1, SEC, comm=comm)
+    if support == "clamped-free":
+        m.clamp(0, 0.0)
+    else:
+        m.pin(0, 0.0)
+        m.pin(0, 1.0)
+    return m
+
+
+def _classify(m, r):
+    """Indices of the bending and the axial modes, by their shape."""
+    f = fem.Function(m.space.V)
+    bending, axial = [], []
+    for i in range(len(r.frequencies_hz)):
+        tr, ax, _ = displacement_split(m, r.shape(i, f))
+        if tr > 0.9:
+            bending.append(i)
+        elif ax > 0.9:
+            axial.append(i)
+    return bending, axial
+
+
+@pytest.mark.parametrize("support", ["clamped-free", "pinned-pinned"])
+def test_bar_frequencies_timoshenko_and_axial(support):
+    """Table 1 bar, 32 elements: the first five bending frequencies against Timoshenko's
+    (clamped-free: roots of the frequency determinant; pinned-pinned: the closed-form
+    quadratic per k = n pi / L) to 1e-4, the axial ones against sqrt(E/rho) n pi / (2L)
+    (n odd clamped-free, even pinned-pinned). Measured (clamped-free): 5.8e-8, 3.2e-7,
+    2.5e-6, 9.5e-6, 2.6e-5 relative; 16 elements miss the fifth by 4e-4."""
+    m = _bar(support)
+    r = modes(m, nev=12)
+    assert r.n_zero == 0
+    bending, axial = _classify(m, r)
+    assert len(bending) >= 5 and len(axial) >= 1
+    fb = r.frequencies_hz[bending[:5]]
+    if support == "clamped-free":
+        ref = timoshenko_clamped_free(5, **TIMO)
+        n_axial = [1, 3]
+    else:
+        ref = [timoshenko_pinned_pinned(n, **TIMO) for n in range(1, 6)]
+        n_axial = [2, 4]
+    assert ref[0] == pytest.approx(0.518888 if support == "clamped-free" else 1.456160,
+                                   rel=1e-5)
+    np.testing.assert_allclose(fb, ref, rtol=1e-4)
+    # the Euler-Bernoulli values are above: shear and rotary inertia lower them
+    assert fb[4] < 0.995 * ((9 * math.pi / 2) ** 2 if support == "clamped-free" else
+                            (5 * math.pi) ** 2) / (2 * math.pi) * math.sqrt(E * SEC.I /
+                                                                            (RHO * SEC.area))
+    fa = r.frequencies_hz[axial]
+    ref_a = [math.sqrt(E / RHO) * n * math.pi / 2 / (2 * math.pi) for n in n_axial]
+    np.testing.assert_allclose(fa[:len(ref_a)], ref_a[:len(fa)], rtol=1e-6)
+
+
+@pytest.mark.parametrize("ratio", [1.0, 3.0])
+def test_tension_raises_the_first_frequency(ratio):
+    """Pinned at s = 0, on an X slider at s = L, pulled by N = ratio EI pi^2 / L^2: the
+    modes about the static equilibrium (the tangent holds the stress) rise as the tensioned
+    beam's f_N / f_0 = sqrt(1 + N L^2 / (pi^2 EI)) (sqrt 2 and 2). Measured 1.6e-4 and
+    5e-7 off that Euler-Bernoulli form, and 5e-8 and 2.5e-4 off Timoshenko's with tension
+    (the pre-strain N/(EA) = 3.3e-4 and 1e-3 is in the FE state, not in either form)."""
+    EI = E * SEC.I
+    N = ratio * EI * math.pi**2
+    f = []
+    for load in (0.0, N):
+        m = BeamModel([Bar((0, 0), (1, 0), 32)], "nonlocking", TABLE1, SEC)
+        m.pin(0, 0.0)
+        m.fix(0, 1.0, components=(1,))
+        m.add_force(0, 1.0, (load, 0.0))
+        StaticSolver(m).solve()
+        if load:
+            assert m.value(0, 1.0, "r")[0] - 1.0 == pytest.approx(load / (E * SEC.area), rel=1e-2)
+        f.append(modes(m, nev=2).frequencies_hz[0])
+    assert f[0] == pytest.approx(timoshenko_pinned_pinned(1, **TIMO), rel=1e-6)
+    assert f[1] / f[0] == pytest.approx(math.sqrt(1 + ratio), rel=5e-4)
+    timo = timoshenko_pinned_pinned(1, **TIMO, tension=N) / timoshenko_pinned_pinned(1, **TIMO)
+    assert f[1] / f[0] == pytest.approx(timo, rel=5e-4)
+
+
+def _spectral_peak(y, dt, fmin):
+    """The frequency of the largest peak above fmin of a signal's spectrum (Hann window,
+    16x zero padding, a parabola through the log-magnitude at the peak)."""
+    y = np.asarray(y) - np.mean(y)
+    nf = 16 * len(y)
+    F = np.log(np.abs(np.fft.rfft(y * np.hanning(len(y)), nf)) + 1e-300)
+    fr = np.fft.rfftfreq(nf, dt)
+    k = int(np.argmax(np.where(fr > fmin, F, -np.inf)))
+    d = 0.5 * (F[k - 1] - F[k + 1]) / (F[k - 1] - 2 * F[k] + F[k + 1])
+    return (k + d) * fr[1]
+
+
+def test_locked_scissor_array_lowest_frequency_is_the_free_vibrations():
+    """The 3-SLE array (Table 4 tubes, 1 m bars, 2 elements per bar) with the slider locked
+    at 80 deg: the lowest modal frequency (1.9126 Hz) is the frequency of the free
+    vibration after a small static perturbation (a force at a4 removed at t = 0,
+    generalized alpha rho_inf = 1, dt = T1 / 80, 40 periods): FFT of a4's X motion to
+    1 % (measured -5e-4)."""
+    from ancf_ufl.solvers import BeamProblem, GeneralizedAlpha
+
+    a = ScissorArray(n=3, elements_per_bar=2)
+    lock_drive(a)
+    m = a.model
+    r = modes(m, nev=6)
+    assert r.n_zero == 0
+    f1 = r.frequencies_hz[0]
+    assert f1 == pytest.approx(1.9126, rel=1e-3)
+    m.add_force(*a.node("a4"), (1e-3, -1e-3))
+    StaticSolver(m).solve()
+    q0 = m.create_vector()
+    m.get_state(q0)
+    dt = 1.0 / f1 / 80
+    ga = GeneralizedAlpha(BeamProblem(m, load=lambda t: 0.0), dt=dt, rho_inf=1.0)
+    ga.set_initial_state(q0)
+    x = []
+    ga.run(40 / f1, lambda t, q, v, acc: x.append(m.value(*a.node("a4"), "r", q)[0]))
+    assert np.ptp(x) > 1e-6
+    assert _spectral_peak(x, dt, 0.2) == pytest.approx(f1, rel=1e-2)
+
+
+def test_free_slider_is_one_zero_frequency_and_locking_removes_it():
+    """The force-driven array (slider free) is a one-DOF mechanism: one zero frequency,
+    then elastic ones; locked, none. The mechanism's omega^2 is round-off (< 1e-12 of
+    the largest computed)."""
+    free = ScissorArray(n=3)
+    r = modes(free.model, nev=6)
+    assert r.n_zero == 1
+    assert abs(r.omega2[0]) < 1e-12 * r.omega2[-1]
+    assert r.frequencies_hz[0] == 0.0 and r.frequencies_hz[1] > 1.0
+    locked = ScissorArray(n=3)
+    lock_drive(locked)
+    rl = modes(locked.model, nev=6)
+    assert rl.n_zero == 0
+    # one constraint more: the frequencies interlace, f_k(free) <= f_k(locked) <= f_k+1(free)
+    fl, ff = rl.frequencies_hz[:5], r.frequencies_hz
+    assert np.all(ff[:5] <= fl) and np.all(fl <= ff[1:6])
+
+
+def test_rigid_state_equals_a_model_meshed_at_that_angle():
+    """Along the path the array meshed once (at 80 deg) is linearised about its rigid
+    configuration at theta: the frequencies equal those of an array meshed at theta
+    (to 1e-8)."""
+    a = ScissorArray(n=3, elements_per_bar=2)
+    lock_drive(a)
+    path, _ = path_frequencies(a, [80.0, 45.0, 20.0], nev=6)
+    assert path[0][1].frequencies_hz[0] == pytest.approx(1.9126, rel=1e-3)
+    for th, r in path[1:]:
+        b = ScissorArray(n=3, elements_per_bar=2, theta0=th)
+        lock_drive(b)
+        np.testing.assert_allclose(r.frequencies_hz, modes(b.model, nev=6).frequencies_hz,
+                                   rtol=1e-8)
+    assert path[1][1].frequencies_hz[0] != pytest.approx(path[0][1].frequencies_hz[0], rel=1e-2)
+
+
+def test_nev_out_of_range_names_the_range():
+    # two elements: r_c 14 + r_y 10 coordinates, the clamp fixes 4: 20 free
+    m = _bar("clamped-free", nel=2)
+    with pytest.raises(ModesError, match=r"nev = 0 .*allowed 1\.\.\d+"):
+        ModalSolver(m, nev=0)
+    with pytest.raises(ModesError, match=r"allowed 1\.\.20 \(this model has 20 free"):
+        ModalSolver(m, nev=10**6)
+
+
+@pytest.mark.mpi
+def test_parallel_frequencies_equal_serial():
+    """The model on every rank of COMM_WORLD and a serial copy on COMM_SELF: the same
+    frequencies to 1e-8 (a pinned-pinned bar and the locked 3-SLE array)."""
+    ms = [_bar("pinned-pinned", nel=16), _bar("pinned-pinned", nel=16, comm=MPI.COMM_SELF)]
+    fb = [modes(m, nev=8).frequencies_hz for m in ms]
+    np.testing.assert_allclose(fb[0], fb[1], rtol=1e-8)
+    arrays = [ScissorArray(n=3, elements_per_bar=2, comm=c) for c in (MPI.COMM_WORLD,
+                                                                       MPI.COMM_SELF)]
+    fa = []
+    for a in arrays:
+        lock_drive(a)
+        fa.append(modes(a.model, nev=6).frequencies_hz)
+    np.testing.assert_allclose(fa[0], fa[1], rtol=1e-8)
