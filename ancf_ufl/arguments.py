@@ -28,6 +28,9 @@ OUR_OPTIONS = """PETSc options read by ancf_ufl (defaults in brackets):
     -ancf_dyn_energy_tol TOL   allowed departure of the energy balance, as a fraction of
         the run's largest energy [scene solver.energy_tol, 0.05]
     -ancf_static_min_increment F   smallest load increment [scene solver.min_increment]
+  modal analysis (ancf-ufl modes, SLEPc), prefix ancf_modes_:
+    -ancf_modes_eps_nev N [10]  -ancf_modes_eps_target SIGMA [-1]  -ancf_modes_st_type
+        [sinvert]  -ancf_modes_eps_tol [1e-12]  -ancf_modes_zero_tol [1e-8]  -ancf_modes_eps_*
     e.g. -ancf_dyn_snes_monitor
 """
 
@@ -39,6 +42,11 @@ COMMON_PETSC = ("snes_type", "snes_monitor", "snes_converged_reason", "snes_line
                 "snes_rtol", "snes_atol", "snes_stol", "snes_max_it", "snes_lag_jacobian",
                 "snes_view", "ksp_type", "ksp_monitor", "ksp_view", "pc_type",
                 "pc_factor_mat_solver_type")
+
+
+#: options of ancf-ufl modes (ancf_ufl/modes.py) for "did you mean"
+MODES_COMMON = ("eps_nev", "eps_ncv", "eps_tol", "eps_target", "eps_type", "eps_max_it",
+                "eps_monitor", "eps_view", "st_type", "st_shift", "zero_tol")
 
 
 class ArgError(ValueError):
@@ -129,6 +137,7 @@ def check_ancf_options(comm):
     for pre in ("ancf_dyn_", "ancf_static_"):
         valid |= {pre + c for c in COMMON_PETSC}
     valid |= {"ancf_dyn_" + k for k in REAL_OPTIONS} | {"ancf_static_min_increment"}
+    valid |= {"ancf_modes_" + k for k in MODES_COMMON}
     bad = unused[0]
     read = {k.split("_")[1] for k in used}
     pre = "_".join(bad.split("_")[:2])  # ancf_dyn | ancf_static | ...

@@ -3,6 +3,7 @@
     ancf-ufl run SCENE.toml [-o DIR] [-q] [--debug] [--overwrite] [--checkpoint-every N]
                  [--restart CHECKPOINT] [PETSc options ...]
     ancf-ufl plot DIR [-o FIGDIR]
+    ancf-ufl modes SCENE.toml [--theta A:B:STEP] [-o DIR] [--free-drive] [PETSc options ...]
     ancf-ufl info
     ancf-ufl run SCENE.toml -help        (the PETSc options this package reads)
 
@@ -267,6 +268,18 @@ def _parser():
     pl.add_argument("dir")
     pl.add_argument("-o", "--output", help="figure folder (default: the results folder)")
     sub.add_parser("info", help="versions of the stack, solver packages, MPI, FFCx cache")
+    mo = sub.add_parser("modes", help="natural frequencies (SLEPc; ancf_ufl/modes.py)",
+                        allow_abbrev=False)
+    mo.add_argument("scene")
+    mo.add_argument("-o", "--output", help="results folder (default results/<scene>_modes)")
+    mo.add_argument("--theta", help="deploy angles in degrees, A:B:STEP or A,B,C "
+                    "(scissor_array scenes; default theta0)")
+    mo.add_argument("--free-drive", action="store_true",
+                    help="leave the drive's slider free (its mechanism mode is a zero)")
+    mo.add_argument("-q", "--quiet", action="store_true")
+    mo.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
+    mo.add_argument("--overwrite", action="store_true",
+                    help="replace -o DIR even if it is not an ancf-ufl results folder")
     return p
 
 
@@ -277,7 +290,8 @@ def main(argv=None) -> int:
         return 0
     debug = "--debug" in argv
     try:
-        cmd_i = next((i for i, a in enumerate(argv) if a in ("run", "plot", "info")), None)
+        cmd_i = next((i for i, a in enumerate(argv) if a in ("run", "plot", "info", "modes")),
+                     None)
         if cmd_i is None:
             _parser().parse_args([a for a in argv if a in ("-h", "--help", "--debug")])
             _parser().print_help()  # (-h / --help exit 0 above)
@@ -285,13 +299,17 @@ def main(argv=None) -> int:
         head, rest = argv[:cmd_i + 1], argv[cmd_i + 1:]
         if argv[cmd_i] == "run":
             ours, petsc_args, pos = split_args(rest, RUN_VALUED, RUN_SWITCHES)
+        elif argv[cmd_i] == "modes":
+            from .modes import MODES_SWITCHES, MODES_VALUED
+
+            ours, petsc_args, pos = split_args(rest, MODES_VALUED, MODES_SWITCHES)
         else:
             valued = ("-o", "--output") if argv[cmd_i] == "plot" else ()
             ours, petsc_args, pos = split_args(rest, valued, ("-h", "--help", "--debug"))
             if petsc_args:
                 raise ArgError(f"ancf-ufl {argv[cmd_i]}: unexpected option {petsc_args[0]} "
                                "(PETSc options belong to ancf-ufl run)")
-        if argv[cmd_i] == "run" and len(pos) > 1:
+        if argv[cmd_i] in ("run", "modes") and len(pos) > 1:
             raise ArgError(f"unexpected argument {pos[1]!r}: one scene per run; PETSc "
                            "options start with '-', e.g. -ancf_dyn_snes_monitor")
         args = _parser().parse_args(head + ours + pos)
@@ -306,6 +324,12 @@ def main(argv=None) -> int:
             return cmd_info()
         if args.cmd == "plot":
             return cmd_plot(args)
+        if args.cmd == "modes":
+            from mpi4py import MPI
+
+            from .modes import run_command
+
+            return run_command(args, petsc_args, MPI.COMM_WORLD)
         return cmd_run(args, petsc_args)
     except Failed as e:
         return e.code

@@ -203,3 +203,56 @@ def test_parallel_frequencies_equal_serial():
         lock_drive(a)
         fa.append(modes(a.model, nev=6).frequencies_hz)
     np.testing.assert_allclose(fa[0], fa[1], rtol=1e-8)
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "ancf_ufl", "modes", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+SCENE = "demos/scenes/fig16_scissor_array.toml"
+
+
+def test_cli_modes_along_the_path(tmp_path):
+    """ancf-ufl modes SCENE --theta 80:20:-30: modes.json, modes.csv, the figures and the
+    VTX shapes; the frequencies at 80 deg are the API's (1 element per bar, locked)."""
+    import json
+
+    out = tmp_path / "m"
+    p = _cli(SCENE, "--theta", "80:20:-30", "-o", out, "-ancf_modes_eps_nev", "4", "-q")
+    assert p.returncode == 0, p.stderr
+    data = json.loads((out / "modes.json").read_text())
+    assert [r["theta_deg"] for r in data["path"]] == [80.0, 50.0, 20.0]
+    a = ScissorArray(n=3)
+    lock_drive(a)
+    np.testing.assert_allclose(data["path"][0]["frequencies_hz"],
+                               modes(a.model, nev=4).frequencies_hz, rtol=1e-8)
+    assert data["path"][0]["frequencies_hz"][0] == pytest.approx(2.21033, rel=1e-5)
+    csv = np.loadtxt(out / "modes.csv", delimiter=",", skiprows=1)
+    assert csv.shape == (3, 5)
+    for f in ("modes.png", "shapes.png", "shapes.bp", "summary.json"):
+        assert (out / f).exists()
+    p = _cli(SCENE, "-o", tmp_path / "free", "--free-drive", "-ancf_modes_eps_nev", "3", "-q")
+    assert p.returncode == 0, p.stderr
+    assert json.loads((tmp_path / "free" / "modes.json").read_text())["path"][0]["n_zero"] == 1
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--theta", "80:5:5"], "step must be nonzero and lead from 80 towards 5"),
+    (["--theta", "95"], "outside the allowed (0, 90) degrees"),
+    (["--theta", "x"], "needs numbers"),
+    (["-ancf_modes_eps_nev", "0"], "allowed 1..66"),
+    (["-ancf_modes_eps_nevv", "3"], "did you mean -ancf_modes_eps_nev?"),
+    (["-ancf_modes_st_type", "bogus"], "Unable to find requested ST type bogus"),
+    (["--thta", "5"], "did you mean --theta?"),
+])
+def test_cli_modes_bad_input_one_line_exit_2_nothing_written(tmp_path, args, words):
+    out = tmp_path / "m"
+    p = _cli(SCENE, "-o", out, *args)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ancf-ufl: error: ") and words in lines[0]
+    assert list(tmp_path.iterdir()) == []
