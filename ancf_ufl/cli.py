@@ -3,7 +3,8 @@
     ancf-ufl run SCENE.toml [-o DIR] [-q] [--debug] [--overwrite] [--checkpoint-every N]
                  [--restart CHECKPOINT] [PETSc options ...]
     ancf-ufl plot DIR [-o FIGDIR]
-    ancf-ufl modes SCENE.toml [--theta A:B:STEP] [-o DIR] [--free-drive] [PETSc options ...]
+    ancf-ufl modes SCENE.toml [--theta A:B:STEP | --state static|CHECKPOINT] [-o DIR]
+                   [--free-drive] [PETSc options ...]
     ancf-ufl info
     ancf-ufl run SCENE.toml -help        (the PETSc options this package reads)
 
@@ -274,6 +275,9 @@ def _parser():
     mo.add_argument("-o", "--output", help="results folder (default results/<scene>_modes)")
     mo.add_argument("--theta", help="deploy angles in degrees, A:B:STEP or A,B,C "
                     "(scissor_array scenes; default theta0)")
+    mo.add_argument("--state", help="linearise about: 'static' (the equilibrium under the "
+                    "scene's loads, pre-stress included) or a dynamic run's checkpoint.npz "
+                    "(default: the reference shape, or the rigid array at each --theta)")
     mo.add_argument("--free-drive", action="store_true",
                     help="leave the drive's slider free (its mechanism mode is a zero)")
     mo.add_argument("-q", "--quiet", action="store_true")
@@ -300,7 +304,7 @@ def main(argv=None) -> int:
         if argv[cmd_i] == "run":
             ours, petsc_args, pos = split_args(rest, RUN_VALUED, RUN_SWITCHES)
         elif argv[cmd_i] == "modes":
-            from .modes import MODES_SWITCHES, MODES_VALUED
+            from .modes_cli import MODES_SWITCHES, MODES_VALUED
 
             ours, petsc_args, pos = split_args(rest, MODES_VALUED, MODES_SWITCHES)
         else:
@@ -327,7 +331,7 @@ def main(argv=None) -> int:
         if args.cmd == "modes":
             from mpi4py import MPI
 
-            from .modes import run_command
+            from .modes_cli import run_command
 
             return run_command(args, petsc_args, MPI.COMM_WORLD)
         return cmd_run(args, petsc_args)

@@ -18,15 +18,17 @@ def pyplot():
     return plt
 
 
-def save(fig, path, dpi=110):
-    """Write ``fig`` to ``path`` (its folder is made if missing) and close it."""
+def save(fig, path, dpi=110, quiet=False):
+    """Write ``fig`` to ``path`` (its folder is made if missing) and close it; print
+    ``figure: PATH`` unless ``quiet``."""
     from pathlib import Path
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     pyplot().close(fig)
-    print(f"figure: {path}")
+    if not quiet:
+        print(f"figure: {path}")
 
 
 def motion_grid(series: dict, path, title, ylabel_prefix="", styles=None):

@@ -43,6 +43,65 @@ class CheckpointError(ValueError):
     """A --restart file that cannot continue this run: the message names it and a fix."""
 
 
+def read_checkpoint(path, model, comm, flag: str, columns=None) -> dict:
+    """The arrays of a checkpoint file, read on rank 0 and given to every rank.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``checkpoint.npz`` written by :meth:`Results.checkpoint`.
+    model : BeamModel
+        The model it must belong to (its global number of coordinates is compared).
+    comm : MPI communicator
+        The run's ranks: their number must be the writer's (each rank's owned entries
+        are stored apart, ``q0``, ``q1``, ...).
+    flag : str
+        The command-line flag that named the file, for the messages.
+    columns : list of str, optional
+        The output columns the checkpoint's rows must have (a restart); None: not checked.
+
+    Raises :class:`CheckpointError` (one line naming ``flag`` and a fix) on every rank alike.
+    """
+    err, data = None, None
+    if comm.rank == 0:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+            if str(data.get("format")) != CHECKPOINT_FORMAT:
+                err = (f"{flag} {path}: not a checkpoint of ancf-ufl run (no format "
+                       f"{CHECKPOINT_FORMAT}); give the checkpoint.npz of a results or "
+                       "work folder")
+            elif int(data["ranks"]) != comm.size:
+                err = (f"{flag} {path}: written by {int(data['ranks'])} MPI ranks, this "
+                       f"run has {comm.size}; run with mpirun -n {int(data['ranks'])}")
+            elif int(data["n_owned"]) != model.num_dofs or columns is not None and \
+                    [str(c) for c in data["columns"]] != columns:
+                err = (f"{flag} {path}: the checkpoint is of another model or other "
+                       "outputs; use the scene it was written with")
+        except FileNotFoundError:
+            err = f"{flag} {path}: file not found"
+        except IsADirectoryError:
+            err = f"{flag} {path}: is a folder; give its checkpoint.npz"
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
+            err = (f"{flag} {path}: not a readable checkpoint of ancf-ufl "
+                   f"({type(e).__name__}: {e}); it may be truncated")
+    err = comm.bcast(err, root=0)
+    if err:
+        raise CheckpointError(err)
+    return comm.bcast(data, root=0)
+
+
+def checkpoint_vector(data, name, model, vec, path, flag):
+    """Write a checkpoint's ``name`` ("q", "v" or "a") into a reduced vector: this rank's
+    owned entries, then the ghosts updated (collective)."""
+    arr = data[f"{name}{model.comm.rank}"]
+    if len(arr) != model.n_owned:
+        raise CheckpointError(f"{flag} {path}: the checkpoint is for another model")
+    with vec.localForm() as vl:
+        vl.array[:len(arr)] = arr
+    vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+
 class Snapshot:
     """A copy of an accepted state and of how much output it had produced: what a
     checkpoint writes. ``q``, ``v``, ``a``: the owned entries of this rank."""
@@ -139,41 +198,9 @@ class Results:
         """Continue from a checkpoint: (q, v, a, t), the rows, shapes and frames so far.
         The time step may differ (a retry with a smaller dt after a failure); the number of
         ranks and the model may not. Raises :class:`CheckpointError` on every rank alike."""
-        err, data = None, None
-        if self.comm.rank == 0:
-            try:
-                with np.load(path, allow_pickle=False) as z:
-                    data = {k: z[k] for k in z.files}
-                if str(data.get("format")) != CHECKPOINT_FORMAT:
-                    err = (f"--restart {path}: not a checkpoint of ancf-ufl run (no format "
-                           f"{CHECKPOINT_FORMAT}); give the checkpoint.npz of a results or "
-                           "work folder")
-                elif int(data["ranks"]) != self.comm.size:
-                    err = (f"--restart {path}: written by {int(data['ranks'])} MPI ranks, this "
-                           f"run has {self.comm.size}; restart with mpirun -n {int(data['ranks'])}")
-                elif int(data["n_owned"]) != self.model.num_dofs or \
-                        [str(c) for c in data["columns"]] != self.columns:
-                    err = (f"--restart {path}: the checkpoint is of another model or other "
-                           "outputs; restart with the scene it was written with")
-            except FileNotFoundError:
-                err = f"--restart {path}: file not found"
-            except IsADirectoryError:
-                err = f"--restart {path}: is a folder; give its checkpoint.npz"
-            except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
-                err = (f"--restart {path}: not a readable checkpoint of ancf-ufl "
-                       f"({type(e).__name__}: {e}); it may be truncated")
-        err = self.comm.bcast(err, root=0)
-        if err:
-            raise CheckpointError(err)
-        data = self.comm.bcast(data, root=0)
-        r = self.comm.rank
+        data = read_checkpoint(path, self.model, self.comm, "--restart", self.columns)
         for name, vec in zip("qva", (ga.q, ga.v, ga.a), strict=True):
-            arr = data[f"{name}{r}"]
-            if len(arr) != self.model.n_owned:
-                raise CheckpointError(f"--restart {path}: the checkpoint is for another model")
-            with vec.localForm() as vl:
-                vl.array[:len(arr)] = arr
-            vec.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+            checkpoint_vector(data, name, self.model, vec, path, "--restart")
         ga.restore(float(data["t"]), int(data["steps"]), int(data["newton"]))
         self.rows = [list(x) for x in data["rows"]] if data["rows"].size else []
         self.shapes = []
@@ -184,6 +211,7 @@ class Results:
                            for t, xy in zip(data["shape_t"], data["shape_xy"], strict=True)]
         self.frames = []
         if self.vtx:
+            r = self.comm.rank
             uu, yy = data[f"u{r}"], data[f"ry{r}"]
             self.frames = [(float(t), uu[k], yy[k]) for k, t in enumerate(data["frame_t"])]
         self.mark_good(ga)

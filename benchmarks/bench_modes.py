@@ -26,7 +26,8 @@ def main(argv=None):
     args = p.parse_args(argv)
     comm = MPI.COMM_WORLD
     t0 = time.perf_counter()
-    from ancf_ufl.modes import ModalSolver, lock_drive
+    from ancf_ufl.modes import ModalSolver
+    from ancf_ufl.modes_path import lock_drive
     from ancf_ufl.structures import ScissorArray
 
     array = ScissorArray(n=args.n_sle, theta0=args.theta, comm=comm)

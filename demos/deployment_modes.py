@@ -30,7 +30,7 @@ from ancf_ufl.io import write_json
 def path_modes(elements_per_bar=1, nev=6, step=5.0, theta0=80.0, theta_end=5.0, locked=True):
     """[(theta_deg, frequencies_hz)] of the array from theta0 down to theta_end, its slider
     locked, or free (then the mechanism's zero is left out: the elastic ones only)."""
-    from ancf_ufl.modes import lock_drive, path_frequencies
+    from ancf_ufl.modes_path import lock_drive, path_frequencies
     from ancf_ufl.structures import ScissorArray
 
     array = ScissorArray(n=3, theta0=theta0, elements_per_bar=elements_per_bar)

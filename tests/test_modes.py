@@ -11,15 +11,11 @@ from mpi4py import MPI
 
 from ancf_ufl import TABLE1, Bar, BeamModel, RectangularSection, StaticSolver
 from ancf_ufl.analytic import timoshenko_clamped_free, timoshenko_pinned_pinned
-from ancf_ufl.modes import (
-    ModalSolver,
-    ModesError,
-    displacement_split,
-    lock_drive,
-    modes,
-    path_frequencies,
-)
+from ancf_ufl.modes import ModalSolver, ModesError, displacement_split, modes
+from ancf_ufl.modes_path import lock_drive, path_frequencies
 from ancf_ufl.structures import ScissorArray
+
+from .conftest import ROOT, run_script
 
 SEC = RectangularSection(0.02, 0.02)
 E, RHO = TABLE1.E, TABLE1.rho
@@ -206,11 +202,7 @@ def test_parallel_frequencies_equal_serial():
 
 
 def _cli(*args):
-    import subprocess
-    import sys
-
-    return subprocess.run([sys.executable, "-m", "ancf_ufl", "modes", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+    return run_script(["-m", "ancf_ufl", "modes", *args], timeout=300)
 
 
 SCENE = "demos/scenes/fig16_scissor_array.toml"
@@ -256,3 +248,74 @@ def test_cli_modes_bad_input_one_line_exit_2_nothing_written(tmp_path, args, wor
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ancf-ufl: error: ") and words in lines[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def _first_frequency(out):
+    import json
+
+    return json.loads((out / "modes.json").read_text())["path"][0]["frequencies_hz"]
+
+
+def test_cli_modes_about_the_static_equilibrium(tmp_path):
+    """--state static: the scene's loads are solved first and the tangent holds their
+    pre-stress. A 32-element Table 1 cantilever (h/L = 0.02) with a negligible tip load
+    gives the clamped-free Timoshenko frequencies (G = E/2, shear factor 1, rotary inertia
+    rho I); under an axial tip tension N the first frequency rises, and stays below the
+    Rayleigh bound of the unloaded Euler-Bernoulli mode w0: omega^2 <= omega_0^2 +
+    N int w0'^2 / (rho A int w0^2) (upper, since w0 is only a trial function there)."""
+    text = (ROOT / "demos/scenes/table2_cantilever.toml").read_text().replace(
+        "elements_per_bar = 1", "elements_per_bar = 32").replace("linear = true", "")
+    freq = {}
+    for name, force in (("unloaded", "[0.0, -1e-9]"), ("tension", "[20.0, 0.0]")):
+        sc = tmp_path / f"{name}.toml"
+        sc.write_text(text.replace("tip_force = [0.0, -1.0]", f"tip_force = {force}"))
+        p = _cli(sc, "--state", "static", "-o", tmp_path / name, "-ancf_modes_eps_nev", "3",
+                 "-q")
+        assert p.returncode == 0, p.stderr
+        freq[name] = _first_frequency(tmp_path / name)
+    ref = timoshenko_clamped_free(3, **TIMO)
+    np.testing.assert_allclose(freq["unloaded"], ref, rtol=1e-4)
+    # the Euler-Bernoulli clamped-free first mode, beta L = 1.8751041
+    bL, L = 1.8751041, 1.0
+    sig = (math.cosh(bL) + math.cos(bL)) / (math.sinh(bL) + math.sin(bL))
+    x = np.linspace(0.0, L, 20001)
+    b = bL / L
+    w = np.cosh(b * x) - np.cos(b * x) - sig * (np.sinh(b * x) - np.sin(b * x))
+    dw = b * (np.sinh(b * x) + np.sin(b * x) - sig * (np.cosh(b * x) - np.cos(b * x)))
+    w0 = 2 * math.pi * freq["unloaded"][0]
+    bound = w0**2 + 20.0 * np.trapezoid(dw**2, x) / (RHO * SEC.area * np.trapezoid(w**2, x))
+    w1 = 2 * math.pi * freq["tension"][0]
+    assert w0**2 * 1.5 < w1**2 <= bound * (1 + 1e-3)
+
+
+def test_cli_modes_about_a_checkpoint_of_a_dynamic_run(tmp_path):
+    """--state CHECKPOINT: the 3-SLE deployment run for 0.5 s, linearised about its
+    checkpointed positions (drive locked), against the rigid array at the same deploy
+    angle (--theta): the elastic deformation and the dynamic stresses of the deployment
+    move the first four frequencies by less than 1e-3. A missing file and --state with
+    --theta are one line, exit 2."""
+    text = (ROOT / SCENE).read_text().replace("t_end = 15.0", "t_end = 0.5")
+    sc = tmp_path / "s.toml"
+    sc.write_text(text)
+    run = tmp_path / "run"
+    p = run_script(["-m", "ancf_ufl", "run", sc, "-o", run, "-q"])
+    assert p.returncode == 0, p.stderr
+    import json
+
+    theta = math.degrees(json.loads((run / "summary.json").read_text())["final"]["theta"])
+    assert 79.0 < theta < 80.0  # it started deploying
+    p = _cli(sc, "--state", run / "checkpoint.npz", "-o", tmp_path / "m1",
+             "-ancf_modes_eps_nev", "4", "-q")
+    assert p.returncode == 0, p.stderr
+    p = _cli(sc, "--theta", f"{theta:.10f}", "-o", tmp_path / "m2", "-ancf_modes_eps_nev", "4",
+             "-q")
+    assert p.returncode == 0, p.stderr
+    data = json.loads((tmp_path / "m1" / "modes.json").read_text())
+    assert data["path"][0]["theta_deg"] == pytest.approx(theta, abs=1e-9)
+    np.testing.assert_allclose(_first_frequency(tmp_path / "m1"),
+                               _first_frequency(tmp_path / "m2"), rtol=1e-3)
+    for args, words in ((["--state", tmp_path / "none.npz"], "--state"),
+                        (["--state", "static", "--theta", "45"], "give one")):
+        p = _cli(sc, "-o", tmp_path / "bad", *args)
+        assert p.returncode == 2 and words in p.stderr, p.stderr
+        assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()

@@ -1,0 +1,229 @@
+"""The command ``ancf-ufl modes SCENE.toml``: natural frequencies of a scene's structure,
+along its deployment for a scissor array (:mod:`ancf_ufl.modes`, :mod:`ancf_ufl.modes_path`),
+written by the rules of :mod:`ancf_ufl.outdir`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .modes import ModalSolver, ModesError
+from .modes_path import lock_drive, path_frequencies, scissor_rigid_state
+
+MODES_VALUED = ("-o", "--output", "--theta", "--state")
+MODES_SWITCHES = ("-q", "--quiet", "--debug", "--overwrite", "--free-drive", "-h", "--help")
+THETA_RANGE = (0.0, 90.0)
+MAX_ANGLES = 1000
+
+
+def parse_theta(text: str) -> list:
+    """Deploy angles (degrees) of ``--theta``: ``A:B:STEP`` (A, A + STEP, ... up to and
+    including B when it is hit), ``A,B,C`` or one angle; each in (0, 90), at most
+    :data:`MAX_ANGLES`. Raises ModesError naming the input, the range and a fix."""
+    fix = "e.g. --theta 80:5:-5 or --theta 80,45,10"
+    try:
+        if ":" in text:
+            a, b, step = (float(p) for p in text.split(":"))
+            if step == 0 or not all(map(math.isfinite, (a, b, step))) or (b - a) * step < 0:
+                raise ModesError(f"--theta {text}: the step must be nonzero and lead from "
+                                 f"{a:g} towards {b:g}; {fix}")
+            k = int(math.floor((b - a) / step + 1e-9))
+            if k + 1 > MAX_ANGLES:
+                raise ModesError(f"--theta {text}: {k + 1} angles, allowed at most "
+                                 f"{MAX_ANGLES}; take a larger step")
+            angles = [a + i * step for i in range(k + 1)]
+        else:
+            angles = [float(p) for p in text.split(",")]
+    except ValueError as e:
+        if isinstance(e, ModesError):
+            raise
+        raise ModesError(f"--theta {text!r}: needs numbers (degrees); {fix}") from None
+    lo, hi = THETA_RANGE
+    bad = [x for x in angles if not (math.isfinite(x) and lo < x < hi)]
+    if bad or not angles:
+        raise ModesError(f"--theta {text}: angle {bad[0] if bad else text} outside the "
+                         f"allowed ({lo:g}, {hi:g}) degrees; {fix}")
+    return [round(x, 12) for x in angles]
+
+
+def run_command(args, petsc_args, comm):
+    """``ancf-ufl modes``: check everything, compute, write DIR (modes.json, modes.csv,
+    modes.png, shapes.png, shapes.bp, summary.json) by the rules of
+    :mod:`ancf_ufl.outdir`. Returns the exit code."""
+    import time
+
+    from . import outdir as od
+    from .arguments import set_petsc_options
+    from .scene import load_scene
+    from .simulation import Simulation
+
+    t0 = time.perf_counter()
+    scene = load_scene(args.scene)
+    set_petsc_options(scene.petsc, petsc_args)
+    thetas = None
+    if args.theta is not None:
+        if scene.kind != "scissor_array":
+            raise ModesError(f"--theta {args.theta}: only a scissor_array scene has a deploy "
+                             f"angle (this scene is {scene.kind!r}); drop --theta")
+        thetas = parse_theta(args.theta)
+    if args.state is not None and thetas is not None:
+        raise ModesError(f"--state {args.state} and --theta {args.theta}: give one (--theta "
+                         "linearises about the rigid array at each angle)")
+    sim = Simulation(scene, comm)
+    array = sim.array
+    if array is not None and not args.free_drive:
+        lock_drive(array)
+    solver = ModalSolver(sim.model)  # checks nev against the model before any output
+    given = None if args.state is None else given_state(args.state, sim.model, comm)
+    from .arguments import check_ancf_options
+
+    check_ancf_options(comm)
+    out = args.output or f"results/{scene.path.stem}_modes"
+    target = od.prepare(out, comm, args.overwrite, None)
+    if given is not None:
+        first_state = fem_state(sim.model)
+        sim.model.system.complete(given, into=first_state)
+        theta = None if array is None else math.degrees(array.deploy_angle(first_state))
+        path = [(theta, solver.solve(given))]
+    elif array is not None:
+        angles = thetas if thetas is not None else [array.theta0_deg]
+        path, _ = path_frequencies(array, angles, solver=solver)
+        first_state = fem_state(sim.model)
+        scissor_rigid_state(array, math.radians(angles[0]), first_state)
+    else:
+        first_state = sim.model.q
+        path = [(None, solver.solve(first_state))]
+    _write(target, scene, sim.model, path, first_state, comm,
+           {"wall_time": time.perf_counter() - t0, "locked": array is not None and
+            not args.free_drive})
+    if comm.rank == 0:
+        od.replace_final(target)
+        if not args.quiet:
+            for th, r in path:
+                head = "" if th is None else f"theta = {th:g} deg: "
+                print(f"{head}{', '.join(f'{f:.6g}' for f in r.frequencies_hz)} Hz"
+                      f"{f' ({r.n_zero} zero)' if r.n_zero else ''}")
+            print(f"results: {target.final} (modes.json, modes.csv, modes.png, shapes.png, "
+                  "shapes.bp)")
+    comm.barrier()
+    return 0
+
+
+def given_state(state: str, model, comm):
+    """The reduced state of ``--state``: "static" solves the scene's loads (load factor 1,
+    gravity included; the drive locked unless --free-drive) by
+    :class:`~ancf_ufl.solvers.static.StaticSolver`, so the tangent holds their pre-stress;
+    any other value is a dynamic run's checkpoint (its positions q, the ranks and model of
+    this run). Raises a one-line error naming --state and a fix."""
+    from .results import checkpoint_vector, read_checkpoint
+    from .solvers import ConvergenceError, StaticSolver
+
+    x = model.system.create_vector()
+    if state == "static":
+        try:
+            StaticSolver(model).solve()
+        except ConvergenceError as e:
+            raise ModesError(f"--state static: no static equilibrium under the scene's loads "
+                             f"({e}); a free mechanism has none: drop --free-drive, or "
+                             "linearise about a checkpoint") from None
+        model.get_state(x)
+        return x
+    data = read_checkpoint(state, model, comm, "--state")
+    checkpoint_vector(data, "q", model, x, state, "--state")
+    return x
+
+
+def fem_state(model):
+    import dolfinx.fem as fem
+
+    return fem.Function(model.space.V)
+
+
+def _write(target, scene, model, path, state, comm, extra):
+    """The files of a modes run into target.partial (collective for the VTX file)."""
+    import json
+
+    import dolfinx.fem as fem
+    import dolfinx.io
+
+    from . import outdir as od
+
+    tmp = target.partial
+    first = path[0][1]
+    P3 = fem.functionspace(model.mesh, ("Lagrange", 3, (2,)))
+    u, ry = fem.Function(P3, name="displacement"), fem.Function(P3, name="r_y")
+    phi = fem.Function(model.space.V)
+    w = dolfinx.io.VTXWriter(comm, str(tmp / "shapes.bp"), [u, ry], engine="BP4")
+    samples = []
+    for i in range(len(first.vectors)):
+        first.shape(i, phi)
+        u.interpolate(phi.sub(0))
+        ry.interpolate(phi.sub(1))
+        w.write(float(i))
+        if i < 4:
+            samples.append(model.space.sample(8, phi))
+    w.close()
+    base = model.space.sample(8, state)
+    if comm.rank != 0:
+        return
+    rows = [{"theta_deg": th, "frequencies_hz": [float(f) for f in r.frequencies_hz],
+             "n_zero": r.n_zero} for th, r in path]
+    data = {"scene": str(scene.path), "kind": scene.kind, "nev": len(first.frequencies_hz),
+            "dofs": model.num_dofs, "dofs_reduced": model.num_dofs_reduced, "path": rows,
+            **extra}
+    (tmp / "modes.json").write_text(json.dumps(data, indent=1))
+    k = len(first.frequencies_hz)
+    table = np.array([[np.nan if th is None else th, *r.frequencies_hz] for th, r in path])
+    np.savetxt(tmp / "modes.csv", table, delimiter=",", comments="", fmt="%.10g",
+               header=",".join(["theta_deg", *(f"f{i + 1}_hz" for i in range(k))]))
+    _plot_path(path, tmp / "modes.png")
+    _plot_shapes(base, samples, first, tmp / "shapes.png")
+    (tmp / "scene.toml").write_text(scene.text)
+    (tmp / "summary.json").write_text(json.dumps({"format": od.RESULTS_FORMAT,
+                                                  "status": "complete", "command": "modes",
+                                                  **extra}, indent=1))
+
+
+def _plot_path(path, out):
+    from .plots import pyplot, save
+
+    fig, ax = pyplot().subplots(figsize=(7, 4.5))
+    if path[0][0] is None or len(path) == 1:
+        r = path[0][1]
+        ax.plot(np.arange(1, len(r.frequencies_hz) + 1), r.frequencies_hz, "o")
+        ax.set(xlabel="mode", ylabel="frequency (Hz)", title="natural frequencies")
+    else:
+        th = np.array([t for t, _ in path])
+        F = np.array([r.frequencies_hz for _, r in path])
+        for i in range(F.shape[1]):
+            ax.plot(th, F[:, i], ".-", label=f"mode {i + 1}")
+        ax.set(xlabel="deploy angle theta (deg)", ylabel="frequency (Hz)",
+               title="natural frequencies along the deployment (drive locked)")
+        ax.invert_xaxis()
+        ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    save(fig, out, quiet=True)  # in the work folder: the final folder is printed
+
+
+def _plot_shapes(base, samples, modes_, out):
+    from .plots import pyplot, save
+
+    plt = pyplot()
+    n = len(samples)
+    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n), squeeze=False)
+    pts = np.vstack([rc for _, rc, _ in base])
+    extent = float(np.ptp(pts, axis=0).max())
+    for i, (ax, shape) in enumerate(zip(axes[:, 0], samples, strict=True)):
+        amp = max(float(np.abs(rc).max()) for _, rc, _ in shape)
+        scale = 0.1 * extent / amp if amp > 0 else 0.0
+        for (_, r0, _), (_, dr, _) in zip(base, shape, strict=True):
+            ax.plot(r0[:, 0], r0[:, 1], color="0.75", lw=1)
+            ax.plot(r0[:, 0] + scale * dr[:, 0], r0[:, 1] + scale * dr[:, 1], "C0", lw=1.5)
+        f = modes_.frequencies_hz[i]
+        ax.set_title(f"mode {i + 1}: {f:.4g} Hz" + (" (zero: mechanism / rigid body)"
+                                                  if i < modes_.n_zero else ""), fontsize=9)
+        ax.set_aspect("equal")
+        ax.axis("off")
+    save(fig, out, quiet=True)  # in the work folder: the final folder is printed
