@@ -211,6 +211,14 @@ MUTANTS = [
     M("woodbury-sign", "        xa -= self.dx\n", "        xa += self.dx\n",
       f"mpirun {STRUCT} -k substructure_lu", "the Woodbury correction of the substructuring "
       "LU added instead of subtracted (2 ranks only)"),
+    M("modes-hz", "np.sqrt(np.abs(lam)) / (2 * math.pi)", "np.sqrt(np.abs(lam)) / math.pi",
+      "tests/test_modes.py -k bar_frequencies", "frequencies in rad/s / pi: not Hz"),
+    M("modes-rigid-rotation", "dphi = a_new - a_ref", "dphi = a_ref - a_new",
+      "tests/test_modes.py -k rigid_state_equals", "the bars of a deployment state rotated "
+      "the wrong way"),
+    M("modes-lock-axis", 'array.model.fix(*array.node("a1"), components=(1,))',
+      'array.model.fix(*array.node("a1"), components=(0,))',
+      "tests/test_modes.py -k free_slider", "the locked drive fixes the slider's guided axis"),
     M("protect-parents", "if d == cwd or d in cwd.parents:", "if d == cwd:",
       "tests/test_faults.py -k dot or absolute",
       "--overwrite may replace a parent of the current folder"),
