@@ -26,6 +26,9 @@ class Bar:
     name: str = ""
     #: element type of this bar ("nonlocking" | "classical"); None: the model's default
     element: str | None = None
+    #: s/L of the bar's mesh vertices, 0 ... 1 increasing (elements + 1 of them); None:
+    #: uniform
+    vertices: tuple | None = None
 
     def __post_init__(self):
         for key in ("p0", "p1"):
@@ -50,6 +53,13 @@ class Bar:
         if self.element not in (None, "nonlocking", "classical"):
             raise ValueError(f"bar {self.name or ''} element={self.element!r}: allowed "
                              "'nonlocking', 'classical' or None (the model's element)")
+        if self.vertices is not None:
+            v = tuple(float(f) for f in self.vertices)
+            if len(v) != int(self.elements) + 1 or v[0] != 0.0 or v[-1] != 1.0 or \
+                    any(b <= a for a, b in zip(v, v[1:], strict=False)):
+                raise ValueError(f"bar {self.name or ''} vertices={self.vertices!r}: "
+                                 "elements + 1 increasing fractions from 0 to 1")
+            object.__setattr__(self, "vertices", v)
         if self.length <= 0:
             raise ValueError(
                 f"bar {self.name or ''}: start and end coincide at {self.p0}; "
@@ -64,6 +74,13 @@ class Bar:
     def tangent(self) -> np.ndarray:
         return (np.asarray(self.p1) - np.asarray(self.p0)) / self.length
 
+    @property
+    def vertex_fractions(self) -> np.ndarray:
+        """s/L of the mesh vertices (uniform unless ``vertices`` is given)."""
+        if self.vertices is not None:
+            return np.asarray(self.vertices)
+        return np.linspace(0.0, 1.0, int(self.elements) + 1)
+
     def point(self, fraction: float) -> np.ndarray:
         return np.asarray(self.p0) + fraction * (np.asarray(self.p1) - np.asarray(self.p0))
 
@@ -74,7 +91,7 @@ def bar_mesh_arrays(bars):
     offset = 0
     for b, bar in enumerate(bars):
         n = int(bar.elements)
-        s = np.linspace(0.0, 1.0, n + 1)
+        s = bar.vertex_fractions
         pts.append(np.asarray(bar.p0)[None, :] + s[:, None] * (np.asarray(bar.p1) - bar.p0))
         c = offset + np.arange(n)
         cells.append(np.stack([c, c + 1], axis=1))

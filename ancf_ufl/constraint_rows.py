@@ -99,6 +99,80 @@ def pin_rows(space, joints, coupled):
     return _merged(space.comm, rows)
 
 
+def weld_kinds(space, nodes) -> list:
+    """The slope kinds a weld ties: r_y, and r_x where every node has it as a nodal
+    coordinate (the classical element's ends)."""
+    from .errors import ModelError
+
+    kinds = ["r_y"]
+    try:
+        for node in nodes:
+            space.dofs(*node, "r_x")
+        kinds.append("r_x")
+    except ModelError:
+        pass
+    return kinds
+
+
+def _cell_length(bar, fraction) -> float:
+    """Length of the cell of ``bar`` at s/L = fraction (the first one, at a vertex)."""
+    v = bar.vertex_fractions
+    k = min(max(int(np.searchsorted(v, fraction + 1e-12)) - 1, 0), len(v) - 2)
+    return bar.length * float(v[k + 1] - v[k])
+
+
+def weld_rows(space, welds, fixed):
+    """Weld rows in global indices: each non-first node's slopes are the first node's
+    turned by the fixed rotation R between the bars' reference tangents,
+    r_y^B = R r_y^A and r_x^B = (l_B / l_A) R r_x^A (l the element lengths there).
+
+    Parameters
+    ----------
+    space : ancf_ufl.space.Space
+    welds : list of list of (int, float)
+        The (bar, s/L) nodes of each weld; the first is the master.
+    fixed : set of (int, int)
+        (global index, owner) of the Dirichlet DOFs: a master among them makes the row
+        affine; a slave among them is refused (fix the weld's first node instead).
+    """
+    from .errors import ModelError
+
+    V, n_owned, fw = space.V, space.n_owned, space.framework
+    kinds = [weld_kinds(space, nodes) for nodes in welds]
+    table = {}
+    for j, nodes in enumerate(welds):
+        for kind in kinds[j]:
+            d = space.dofs(*nodes[0], kind)
+            for comp in (0, 1):
+                if len(d) and d[comp] < n_owned:
+                    g, o = global_dofs(V, d[comp:comp + 1])
+                    table[(j, kind, comp)] = (int(g[0]), int(o[0]))
+    master = _merged(space.comm, table)
+    rows = {}
+    for j, nodes in enumerate(welds):
+        bar_a = fw.bars[nodes[0][0]]
+        for b, f in nodes[1:]:
+            bar_b = fw.bars[b]
+            ta, tb = bar_a.tangent, bar_b.tangent
+            c, s = float(ta @ tb), float(ta[0] * tb[1] - ta[1] * tb[0])
+            R = np.array([[c, -s], [s, c]])
+            for kind in kinds[j]:
+                scale = 1.0 if kind == "r_y" else \
+                    _cell_length(bar_b, f) / _cell_length(bar_a, nodes[0][1])
+                d = space.dofs(b, f, kind)
+                for comp in (0, 1):
+                    if not (len(d) and d[comp] < n_owned):
+                        continue
+                    g, o = global_dofs(V, d[comp:comp + 1])
+                    if (int(g[0]), int(o[0])) in fixed:
+                        raise ModelError(f"weld at (bar {b}, s/L={f:g}): its {kind} is fixed; "
+                                         "fix the weld's first node instead")
+                    rows[(int(g[0]), int(o[0]))] = [
+                        (master[(j, kind, k)], scale * R[comp, k]) for k in (0, 1)
+                        if abs(R[comp, k]) > 1e-15]
+    return _merged(space.comm, rows)
+
+
 def classical_rows(space):
     """The classical element (Eq. 1-2) of a bar inside the non-locking space.
 
@@ -191,8 +265,8 @@ class ConstraintArrays:
     n_rows: int
 
 
-def constraint_rows(space, joints, coupled, fixed_dofs) -> ConstraintArrays:
-    """The rows of pin joints and classical bars for this rank.
+def constraint_rows(space, joints, coupled, fixed_dofs, welds=()) -> ConstraintArrays:
+    """The rows of pin joints, welds and classical bars for this rank.
 
     Masters that are themselves slaves (a joined end of a classical bar) are substituted;
     each rank keeps the rows of the slaves it owns or has as ghosts.
@@ -204,9 +278,24 @@ def constraint_rows(space, joints, coupled, fixed_dofs) -> ConstraintArrays:
         As for :func:`pin_rows`.
     fixed_dofs : array of int32
         Local indices of the Dirichlet DOFs (owned and ghost).
+    welds : list of list of (int, float)
+        As for :func:`weld_rows`.
     """
     V, comm = space.V, space.comm
+    # Dirichlet DOFs may not be masters of dolfinx_mpc 0.11 (its condensation is then
+    # wrong: measured 2e-4 off on a clamped classical bar). Their share of a row is kept
+    # out of the MPC and added to the slave after back-substitution (an affine row).
+    fixed_local = np.asarray(fixed_dofs, dtype=np.int32)
+    fixed_local = fixed_local[fixed_local < space.n_owned]
+    g_fixed, o_fixed = global_dofs(V, fixed_local)
+    fixed_owned = set()
+    for part in comm.allgather([(int(g), int(o)) for g, o in zip(g_fixed, o_fixed,
+                                                                 strict=True)]):
+        fixed_owned.update(part)
+    fixed = {g for g, _ in fixed_owned}
     rows = pin_rows(space, joints, coupled)
+    if welds:
+        rows.update(weld_rows(space, welds, fixed_owned))
     if space.framework.classical_bars:
         rows_ry, chain = classical_rows(space)
         rows.update(_gather_rows(space, rows_ry))
@@ -222,14 +311,6 @@ def constraint_rows(space, joints, coupled, fixed_dofs) -> ConstraintArrays:
                 out[gm] = out.get(gm, 0.0) + c
         return [(gm, c) for gm, c in out.items() if c != 0.0]
 
-    # Dirichlet DOFs may not be masters of dolfinx_mpc 0.11 (its condensation is then
-    # wrong: measured 2e-4 off on a clamped classical bar). Their share of a row is kept
-    # out of the MPC and added to the slave after back-substitution (an affine row).
-    fixed_local = np.asarray(fixed_dofs, dtype=np.int32)
-    g_fixed, _ = global_dofs(V, fixed_local[fixed_local < space.n_owned])
-    fixed = set()
-    for part in comm.allgather([int(g) for g in g_fixed]):
-        fixed.update(part)
     # dolfinx_mpc wants the rows of the slaves each rank sees: owned, and ghosts (a
     # joint on a node that cells of two ranks share, e.g. where the partition cuts a bar);
     # with owned slaves only, the condensed matrices are wrong there (mass 2 % off).

@@ -87,6 +87,9 @@ class ConstrainedSystem:
         ``coupled(j, comp)``: whether component comp of joint j is tied by the MPC.
     load_factor : dolfinx.fem.Constant
         Scales :attr:`point_forces` in the residual.
+    welds : list of list of (int, float)
+        The joints among ``joints`` that are welds (their slopes tied too,
+        :func:`~ancf_ufl.constraint_rows.weld_rows`).
 
     Attributes
     ----------
@@ -105,7 +108,7 @@ class ConstrainedSystem:
         Nodal forces in the reduced layout, zero until the model writes them.
     """
 
-    def __init__(self, space, supports: dict, joints, coupled, load_factor):
+    def __init__(self, space, supports: dict, joints, coupled, load_factor, welds=()):
         self.space = space
         self.comm = space.comm
         self.q = space.q
@@ -115,7 +118,7 @@ class ConstrainedSystem:
         self._dirichlet(supports)
         self.mpc, self.n_slaves, self._adapter, self._affine = None, 0, None, None
         if joints or space.framework.classical_bars:
-            self._multipoint(joints, coupled)
+            self._multipoint(joints, coupled, welds)
         self.W = space.V if self.mpc is None else self.mpc.function_space
         self.point_forces = self.create_vector()
         self.point_forces.set(0.0)
@@ -139,11 +142,11 @@ class ConstrainedSystem:
         self.fixed_dofs = dofs
         self.bcs = [fem.dirichletbc(self.bc_values, dofs)] if len(dofs) else []
 
-    def _multipoint(self, joints, coupled):
+    def _multipoint(self, joints, coupled, welds):
         import dolfinx_mpc
 
         V = self.space.V
-        rows = constraint_rows(self.space, joints, coupled, self.fixed_dofs)
+        rows = constraint_rows(self.space, joints, coupled, self.fixed_dofs, welds)
         self._affine = AffineRows(self.comm, V, self.fixed_dofs, rows.affine)
         mpc = dolfinx_mpc.MultiPointConstraint(V)
         mpc.add_constraint(V, np.array(rows.slaves, dtype=np.int32),

@@ -25,6 +25,15 @@ from .partition import coordinate_partitioner
 NODE_TOL = 1e-9
 
 
+def nodes_on_vertices(element: BeamElement, vertices) -> np.ndarray:
+    """s/L of the nodes of a bar meshed with vertices at s/L = ``vertices``: the vertices,
+    and for the non-locking element the mid-cell nodes too."""
+    v = np.asarray(vertices, dtype=float)
+    if element.name == "classical":
+        return v
+    return np.sort(np.concatenate([v, 0.5 * (v[1:] + v[:-1])]))
+
+
 def nearest_node(fractions: np.ndarray, s: float) -> tuple[int, float]:
     """(index, distance in s/L) of the node fraction closest to ``s``."""
     m = int(np.argmin(np.abs(fractions - s)))
@@ -195,8 +204,12 @@ class Framework:
         return int(bar)
 
     def node_fractions(self, bar: int) -> np.ndarray:
-        """s/L of the nodes of a bar (its element's nodes for its element count)."""
-        return self.bar_element[bar].node_fractions(self.bars[bar].elements)
+        """s/L of the nodes of a bar: its element's nodes on its mesh vertices (the
+        non-locking element adds the mid-cell nodes)."""
+        b, el = self.bars[bar], self.bar_element[bar]
+        if b.vertices is None:
+            return el.node_fractions(b.elements)
+        return nodes_on_vertices(el, b.vertex_fractions)
 
     def check_node(self, bar, fraction) -> int:
         """Index of the node at s/L = fraction of a bar along it; ModelError if it is no node.

@@ -35,6 +35,7 @@ class SupportsAndLoads:
         self._prescribed: dict[tuple, object] = {}
         self._joints: list[list[tuple]] = []
         self._joint_names: list[str] = []
+        self._joint_kinds: list[str] = []
         self._forces: list[tuple[int, float, np.ndarray]] = []
         self._moments: list[tuple[int, float, float]] = []
         self._line_loads: list[tuple[int, np.ndarray]] = []
@@ -105,8 +106,9 @@ class SupportsAndLoads:
         self._prescribed[(int(bar), float(fraction), "r", int(component))] = position
         self._forms = self._system = None
 
-    def join(self, nodes, name: str = ""):
-        """A pin joint: the positions r of the given nodes are equal; slopes free.
+    def join(self, nodes, name: str = "", kind: str = "pin"):
+        """A joint: the positions r of the given nodes are equal; a pin leaves the slopes
+        free, a weld keeps the angles between the bars.
 
         Parameters
         ----------
@@ -116,7 +118,14 @@ class SupportsAndLoads:
             one joint only.
         name : str
             Used in messages (default "joint k").
+        kind : str
+            "pin" or "weld": the section vectors r_y (and r_x where every node has it as
+            a nodal coordinate) of the other nodes are those of the first node turned by
+            the fixed rotation between the bars' reference axes (r_x scaled by the ratio
+            of the element lengths): :func:`ancf_ufl.constraint_rows.weld_rows`.
         """
+        if kind not in ("pin", "weld"):
+            raise ModelError(f"joint kind={kind!r}: allowed 'pin' or 'weld'")
         nodes = [(self.framework.check_bar(b), float(f)) for b, f in nodes]
         label = name or f"joint {len(self._joints)}"
         if len(nodes) < 2:
@@ -142,6 +151,7 @@ class SupportsAndLoads:
                                  f"{self._joint_names[used[n]]}; list all its bars in one joint")
         self._joints.append(nodes)
         self._joint_names.append(label)
+        self._joint_kinds.append(kind)
         self._forms = self._system = None
 
     def add_force(self, bar: int, fraction: float, force):

@@ -157,8 +157,11 @@ class BeamModel(SupportsAndLoads):
         self._gap_index = None  # joint_gap's index, built on first use
         forms = Forms(self)
         supports, coupled = _resolve_supports(self._fixed_nodes, self._prescribed, self._joints)
+        welds = [js for js, k in zip(self._joints, self._joint_kinds, strict=True)
+                 if k == "weld"]
         system = ConstrainedSystem(self.space, supports, self._joints,
-                                   lambda j, comp: coupled[(j, comp)], forms.load_factor)
+                                   lambda j, comp: coupled[(j, comp)], forms.load_factor,
+                                   welds=welds)
         _write_point_forces(self, system)
         self._forms, self._system = forms, system
 
