@@ -68,6 +68,7 @@ COMMON = {
         "theta_final": (NUM, None, (-90.0, 90.0)),
         "min_increment": (NUM, 1e-4, (1e-12, 1.0, "closed")),
         "energy_tol": (NUM, 0.05, (0.0, 1e6)),
+        "pre_equilibrium": (BOOL, False, None),
     },
     "output": {
         "every": (NUM, 0.01, (0.0, 1e9)),
@@ -84,6 +85,10 @@ LIST_TABLES = {
     "supports": {"point": (STR, REQUIRED, None),
                  "type": (STR, REQUIRED, ("pin", "clamp", "slider_x", "slider_y"))},
     "forces": {"point": (STR, REQUIRED, None), "value": (VEC2, REQUIRED, None)},
+    "bars": {"from": (STR, REQUIRED, None), "to": (STR, REQUIRED, None),
+             "elements": (INT, None, (1, 100000)),
+             "element": (STR, None, ("nonlocking", "classical"))},
+    "joints": {"point": (STR, REQUIRED, None), "type": (STR, "pin", ("pin", "weld"))},
 }
 
 
@@ -178,6 +183,7 @@ def parse_scene(text: str, path: Path | None = None) -> Scene:
     allowed = set(COMMON) | {k for k in spec if isinstance(spec[k], dict)} | {"petsc"}
     if REGISTRY[kind].list_tables:
         allowed |= set(LIST_TABLES)
+    allowed |= set(REGISTRY[kind].free_tables)
     for k in raw:
         if k not in allowed:
             raise SceneError(f"unknown table or key {k!r}{_closest(k, allowed)}")
@@ -192,6 +198,11 @@ def parse_scene(text: str, path: Path | None = None) -> Scene:
         if not isinstance(items, list):
             raise SceneError(f"{name}: write each entry as [[{name}]]")
         tables[name] = [_table(f"{name}[{i}]", it, schema) for i, it in enumerate(items)]
+    for name, typ in REGISTRY[kind].free_tables.items():  # {any name: value of typ}
+        given = raw.get(name, {})
+        if not isinstance(given, dict):
+            raise SceneError(f"[{name}] must be a table, e.g. a1 = [0.0, 1.0]")
+        tables[name] = {k: _check(name, k, v, (typ, None, None)) for k, v in given.items()}
     petsc = raw.get("petsc", {})
     if not isinstance(petsc, dict):
         raise SceneError("[petsc] must be a table, e.g. ancf_dyn_snes_monitor = \"\"")

@@ -92,7 +92,7 @@ class Simulation:
                                     after_setup)
         out.update(dofs=self.model.num_dofs, dofs_reduced=self.model.num_dofs_reduced,
                    wall_time_total=time.perf_counter() - t0, kind=self.scene.kind,
-                   points=self.points)
+                   points=self.points, **self.kind.summary(self))
         return out
 
     def _nonfinite(self, row):
@@ -148,7 +148,8 @@ class Simulation:
         from .solvers.static import ConvergenceError
 
         m = self.model
-        ga = dynamic_run(m, sol["dt"], sol["rho_inf"])
+        ga = dynamic_run(m, sol["dt"], sol["rho_inf"],
+                         pre_equilibrium=sol["pre_equilibrium"] and restart is None)
         problem = ga.p
         energy_tol = real_option("energy_tol", sol["energy_tol"])
         balance = self._balance(energy_tol)

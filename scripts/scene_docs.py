@@ -53,6 +53,8 @@ DOCS = {
     "solver.min_increment": ("-", "static: the smallest load-factor increment tried before "
                                   "the solve stops as failed (`-ancf_static_min_increment` "
                                   "overrides)"),
+    "solver.pre_equilibrium": ("-", "dynamic: start from the static equilibrium under the "
+                                    "loads at t = 0 (gravity, constant forces), at rest"),
     "solver.energy_tol": ("-", "dynamic: the run stops as diverged when kinetic + strain + "
                                "potential - work departs from its start by more than this "
                                "times the largest energy seen (`-ancf_dyn_energy_tol` "
@@ -66,8 +68,9 @@ DOCS = {
     "geometry.length": ("m", "length of the bar (scissor arrays: of each bar)"),
     "geometry.n": ("-", "number of SLEs"),
     "geometry.theta0": ("degrees", "initial deploy angle (each bar's angle with X)"),
-    "geometry.file": ("path", "gmsh .msh file, relative to the scene file (the tagging "
-                              "convention of meshes/README.md)"),
+    "geometry.file": ("path", "gmsh `.msh`, `.geo` or Python gmsh script `.py`, relative to "
+                              "the scene file (meshes/README.md); none: the inline `[points]` "
+                              "and `[[bars]]`"),
     "loads.tip_force": ("N", "point force [Fx, Fy] at the tip"),
     "loads.line_load": ("N/m", "distributed load [qx, qy] along the bar; none: no line load"),
     "loads.moment": ("N m", "end moments: -M at the left end, +M at the right end"),
@@ -81,6 +84,13 @@ DOCS = {
     "supports.type": ("-", "`pin`, `clamp`, `slider_x` (moves along x), `slider_y`"),
     "forces.point": ("-", "a named point of the file"),
     "forces.value": ("N", "constant force [Fx, Fy]"),
+    "bars.from": ("-", "the `[points]` name of the bar's start"),
+    "bars.to": ("-", "the `[points]` name of the bar's end"),
+    "bars.elements": ("-", "elements of this bar; none: model.elements_per_bar"),
+    "bars.element": ("-", "element of this bar; none: model.element"),
+    "joints.point": ("-", "a joint (a point on two or more bars)"),
+    "joints.type": ("-", "`pin`: positions equal, slopes free; `weld`: the section vectors "
+                         "(r_y, and r_x where the element has it) turn together"),
 }
 
 KIND_TEXT = {
@@ -90,13 +100,18 @@ KIND_TEXT = {
     "pendulum": "One bar pinned at s = 0, falling under `[model] gravity` (paper §6.2)",
     "scissor_array": "N SLEs along +X, b1 fixed, a1 on a Y slider carrying the drive "
                      "(paper §7)",
-    "framework": "Any bar framework drawn in gmsh; every named point on two or more bars is a "
-                 "pin joint; supports (at least one, every bar reaching one through joints) "
-                 "and forces as `[[supports]]`, `[[forces]]`",
+    "framework": "Any bar framework, from a gmsh file or the inline `[points]` and "
+                 "`[[bars]]`; bars that meet share a point, and every point on two or more "
+                 "bars (at their ends or anywhere along them) is a joint, a pin unless "
+                 "`[[joints]]` makes it a weld; a mesh vertex is added where a joint is no "
+                 "node; supports (at least one, every bar reaching one through joints) and "
+                 "forces as `[[supports]]`, `[[forces]]`. `model.elements_per_bar` meshes "
+                 "the bars unless a `.msh` file fixes the meshing (then it is refused); "
+                 "`solver.theta_final` is refused",
 }
 POINTS_TEXT = {
     "scissor_array": "`a1`..`a{n+1}`, `b1`..`b{n+1}`, `e1`..`e{n}`; default `a2`..`a{n+1}`",
-    "framework": "the file's named points; default all of them",
+    "framework": "the drawing's named points and joints; default all of them",
 }
 
 # The scene <-> Python table of the header, one (scene, Python) pair per row.
@@ -116,8 +131,11 @@ API = [
      '`array.drive_force(force)`'),
     ('`[drive] type = "prescribed", duration, theta_end`',
      '`array.drive_prescribed(y_a1)` with the quintic `smooth_step` from theta0 to theta_end'),
-    ('`kind = "framework"`, `[geometry] file` (gmsh `.msh`, the convention in `meshes/README.md`)',
-     '`Framework.from_gmsh(path=...)`, `locate()`, `join` for every point on 2+ bars'),
+    ('`kind = "framework"`, `[geometry] file` (gmsh `.msh`, `.geo`, `.py`) or `[points]`, '
+     '`[[bars]]`',
+     '`read_drawing(comm, path=...)` / `read_drawing(comm, tables=(points, bars))` '
+     '(`ancf_ufl.drawing`), `Framework.from_bars`, `join(nodes, name, kind)` per joint'),
+    ('`[[joints]] point, type = pin / weld`', '`join(..., kind="pin")`, `kind="weld"`'),
     ('`[[supports]] point, type = pin / clamp / slider_x / slider_y`',
      '`pin`, `clamp`, `slider(..., "x")` (moves along x), `slider(..., "y")`'),
     ('`[[forces]] point, value`',
@@ -135,6 +153,7 @@ API = [
      '`dynamic_run(model, dt, rho_inf)`, stepped with `march` (scissor '
      'arrays stop at `theta_final`, degrees; the run stops if the energy balance breaks '
      'by more than `energy_tol`)'),
+    ('`[solver] pre_equilibrium = true`', '`dynamic_run(..., pre_equilibrium=True)`'),
     ('`[output] every, points, vtx, vtx_every, energies`',
      "the rows the run records; `points` are the scene's named points"),
     ('`[petsc] key = value`',
@@ -312,6 +331,8 @@ def render(sc):
                 continue
             out += [f"`[{table}]`", ""] + table_md(sc, table, schema) + [""]
         if kind == "framework":
+            out += ["`[points]` (inline frameworks): any number of `name = [x, y]` (m), the "
+                    "named points; bars name their ends by them.", ""]
             for table, schema in sc.LIST_TABLES.items():
                 out += [f"`[[{table}]]` (one entry per {table[:-1]}, any number)", ""]
                 out += table_md(sc, table, schema) + [""]

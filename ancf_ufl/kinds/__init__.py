@@ -42,6 +42,8 @@ class SceneKind:
     list_tables = False
     #: names of the kind's own columns of an output row (after ``hinge_gap``)
     columns: tuple = ()
+    #: tables whose keys are free names, {table: type of every value} (e.g. [points])
+    free_tables: dict = {}
 
     def spec(self) -> dict:
         """The schema as the scene parser reads it: the kind's tables, points, solver."""
@@ -75,6 +77,10 @@ class SceneKind:
         """None, or a callable ``done(q)`` checked after every step of a dynamic run: a
         non-empty string it returns ends the run (that reason is reported)."""
         return None
+
+    def summary(self, sim) -> dict:
+        """The kind's own keys of the run summary (summary.json); none by default."""
+        return {}
 
     def default_points(self, sim) -> list:
         """The output points when the scene names none."""

@@ -1,51 +1,95 @@
-"""A framework drawn in gmsh (meshes/README.md) with supports and forces at named points."""
+"""A bar framework: a gmsh file or inline [points] / [[bars]] tables (ancf_ufl.drawing),
+with joints where bars meet, [[joints]] kinds, [[supports]] and [[forces]] at named points."""
 
 from __future__ import annotations
 
+import tomllib
+
 from ..errors import SceneError
-from ..schema import REQUIRED, STR
+from ..schema import STR, VEC2
 from . import SceneKind, register
 
 
 class FrameworkKind(SceneKind):
-    """Bars and named points from a gmsh file; every named point on two or more bars is a
-    pin joint; [[supports]] and [[forces]] at named points."""
+    """Bars and named points from a gmsh file (.msh, .geo, a Python gmsh script) or from
+    the scene's [points] and [[bars]]; every point shared by two or more bars is a joint
+    (a pin unless [[joints]] makes it a weld); [[supports]] and [[forces]] at named
+    points."""
 
     name, order, solver = "framework", 50, "dynamic"
-    geometry = {"file": (STR, REQUIRED, None)}
+    geometry = {"file": (STR, None, None)}
     loads: dict | None = {}
-    points = None  # the named points of the file
+    points = None  # the named points of the drawing
     list_tables = True
+    free_tables = {"points": VEC2}
+
+    def check(self, tables):
+        geo, sol = tables["geometry"], tables["solver"]
+        if sol["theta_final"] is not None:
+            raise SceneError(f"solver.theta_final = {sol['theta_final']:g}: applies to "
+                             "scissor_array scenes (their deploy angle); a framework has none; "
+                             "remove it and end the run with solver.t_end")
+        inline = bool(tables["points"]) or bool(tables["bars"])
+        if geo["file"] is None and not inline:
+            raise SceneError("framework: give geometry.file (a gmsh .msh, .geo or .py) or "
+                             "the tables [points] (name = [x, y]) and [[bars]] (from, to)")
+        if geo["file"] is not None and inline:
+            raise SceneError("framework: give either geometry.file or [points] and [[bars]], "
+                             "not both")
+        if inline and not (tables["points"] and tables["bars"]):
+            missing = "[[bars]]" if tables["points"] else "[points]"
+            raise SceneError(f"framework: {missing} is missing; inline frameworks need "
+                             "[points] (name = [x, y]) and [[bars]] (from, to)")
 
     def build(self, sim, options, elements_per_bar):
         from pathlib import Path
 
+        from ..drawing import read_drawing
         from ..errors import FrameworkError
-        from ..framework import Framework
+        from ..framework import BarElements, Framework
         from ..model import BeamModel
 
         scene, kw = sim.scene, dict(options)
-        f = Path(scene["geometry"]["file"])
-        if not f.is_absolute() and scene.path is not None:
-            f = scene.path.parent / f
-        if not f.is_file():
-            raise SceneError(f"geometry.file = {scene['geometry']['file']!r}: file {f} not found")
+        element = kw.pop("element")
+        given = "elements_per_bar" in tomllib.loads(scene.text or "").get("model", {})
+        per_bar = elements_per_bar if given else None
+        file = scene["geometry"]["file"]
         try:
-            fw = Framework.from_gmsh(sim.comm, path=f, element=kw.pop("element"))
+            if file is not None:
+                f = Path(file)
+                if not f.is_absolute() and scene.path is not None:
+                    f = scene.path.parent / f
+                if not f.is_file():
+                    raise SceneError(f"geometry.file = {file!r}: file {f} not found")
+                if f.suffix.lower() not in (".msh", ".geo", ".py"):
+                    raise SceneError(f"geometry.file = {file!r}: allowed a gmsh .msh, .geo or "
+                                     "a Python gmsh script .py")
+                where = f.name
+                d = read_drawing(sim.comm, path=f, elements_per_bar=per_bar, element=element)
+            else:
+                where = "[[bars]]"
+                d = read_drawing(sim.comm, tables=(scene["points"], scene["bars"]),
+                                 elements_per_bar=elements_per_bar, element=element)
         except FrameworkError as e:
-            raise SceneError(f"geometry.file: {e}") from None
-        bars = fw.bars
-        sim.model = m = BeamModel(bars, framework=fw, **kw)
-        located = fw.locate()
-        for name, nodes in located.items():
-            if len(nodes) >= 2:
-                m.join(nodes, name)
-        sim.nodes = {k: v[0] for k, v in located.items()}
+            raise SceneError(f"geometry: {e}") from None
+        fw = Framework.from_bars(BarElements.of(d.bars, element), comm=sim.comm)
+        fw.points = d.points
+        sim.model = m = BeamModel(d.bars, framework=fw, **kw)
+        sim.drawing = d
+        kinds = {}
+        for i, e in enumerate(scene["joints"]):
+            if e["point"] not in {n for n, _ in d.joints}:
+                raise SceneError(f"joints[{i}].point = {e['point']!r}: not a joint of "
+                                 f"{where}; allowed: {', '.join(n for n, _ in d.joints)}")
+            kinds[e["point"]] = e["type"]
+        for name, nodes in d.joints:
+            m.join(nodes, name, kind=kinds.get(name, "pin"))
+        sim.nodes = {k: v[0] for k, v in d.nodes.items()}
 
         def node(entry, what):
             if entry["point"] not in sim.nodes:
                 raise SceneError(f"{what}.point = {entry['point']!r}: no such named point in "
-                                 f"{f.name}; allowed: {', '.join(sorted(sim.nodes))}")
+                                 f"{where}; allowed: {', '.join(sorted(sim.nodes))}")
             return sim.nodes[entry["point"]]
 
         for e in scene["supports"]:
@@ -62,21 +106,28 @@ class FrameworkKind(SceneKind):
             raise SceneError("[[supports]]: a framework needs at least one support, e.g. "
                              "[[supports]] point = \"b1\" type = \"pin\"")
         # every bar must reach a support through joints (else it floats: a singular system)
-        reach = {sim.nodes[e["point"]][0] for e in scene["supports"]}
-        reach |= {b for e in scene["supports"] for b, _ in located[e["point"]]}
+        reach = {b for e in scene["supports"] for b, _ in d.nodes[e["point"]]}
         grew = True
         while grew:
             grew = False
-            for nodes in located.values():
+            for _, nodes in d.joints:
                 bs = {b for b, _ in nodes}
-                if len(bs) > 1 and bs & reach and not bs <= reach:
+                if bs & reach and not bs <= reach:
                     reach |= bs
                     grew = True
-        loose = [bars[b].name or f"bar{b}" for b in range(len(bars)) if b not in reach]
+        loose = [d.bars[b].name or f"bar{b}" for b in range(len(d.bars)) if b not in reach]
         if loose:
-            raise SceneError(f"{f.name}: bar(s) {', '.join(loose)} are not connected to any "
+            raise SceneError(f"{where}: bar(s) {', '.join(loose)} are not connected to any "
                              "support through joints; add a named point joining them to the "
                              "structure (see meshes/README.md) or a [[supports]] entry")
+
+    def summary(self, sim):
+        """Bars, elements and joints by kind of the framework."""
+        m = sim.model
+        kinds = list(m._joint_kinds)
+        return {"bars": len(m.bars), "elements": int(sum(b.elements for b in m.bars)),
+                "joints": {"pin": kinds.count("pin"), "weld": kinds.count("weld")},
+                "vertices_added_at_hinges": len(sim.drawing.added)}
 
 
 register(FrameworkKind())

@@ -7,7 +7,7 @@ from .problem import BeamProblem
 
 
 def dynamic_run(model, dt: float, rho_inf: float | None = None, *, start=None, v0=None,
-                load=None) -> GeneralizedAlpha:
+                load=None, pre_equilibrium: bool = False) -> GeneralizedAlpha:
     """The generalized-alpha integrator of a model, at its initial state.
 
     Step it with :meth:`GeneralizedAlpha.run` or :func:`~ancf_ufl.solvers.march.march`;
@@ -29,12 +29,21 @@ def dynamic_run(model, dt: float, rho_inf: float | None = None, *, start=None, v
         start with their own velocity).
     load : callable, optional
         ``load(t)``, the load factor of the point forces, line loads and moments.
+    pre_equilibrium : bool
+        Start from the static equilibrium under the loads at t = 0 (gravity, the point
+        forces, line loads and moments at ``load(0)``), at rest: :func:`pre_equilibrium`,
+        from ``start``; the model's ``q`` is left at that state.
 
     Returns
     -------
     GeneralizedAlpha
         At t = 0 with q, v and the consistent initial acceleration.
     """
+    if pre_equilibrium:
+        if start is not None:
+            model.q.x.array[:] = start.x.array
+        equilibrium(model, 1.0 if load is None else float(load(0.0)))
+        start = None
     problem = BeamProblem(model, load)
     ga = GeneralizedAlpha(problem, dt=dt, rho_inf=rho_inf)
     system = problem.system
@@ -49,3 +58,28 @@ def dynamic_run(model, dt: float, rho_inf: float | None = None, *, start=None, v
     if v is not None:
         v.destroy()
     return ga
+
+
+def equilibrium(model, load_factor: float = 1.0, polish: int = 3):
+    """The static equilibrium of a model at ``load_factor`` from its current ``q``; ``q``
+    holds it.
+
+    :class:`~ancf_ufl.solvers.static.StaticSolver` with its tolerances (a residual of
+    1e-9 N), then ``polish`` more Newton steps at that load whatever their residual, so
+    that the residual is at round-off and the initial acceleration of a dynamic run from
+    it is zero to round-off. Raises ConvergenceError when the static solve fails.
+    """
+    import math
+
+    from .static import StaticSolver
+
+    solver = StaticSolver(model)
+    solver.solve(load_factor)
+    system, x = solver.system, solver.x
+    system.reduce(model.q, x)
+    system.complete(x)
+    solver.snes.setTolerances(rtol=0.0, atol=0.0, stol=0.0, max_it=polish)
+    solver.snes.solve(None, x)
+    if math.isfinite(x.norm()):
+        system.complete(x, into=model.q)
+    return model.q

@@ -1,0 +1,272 @@
+"""Frameworks drawn the natural way (ancf_ufl.drawing), welds, and the pre-equilibrium."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from ancf_ufl import Bar, BeamModel, Material, RectangularSection, StaticSolver
+from ancf_ufl.drawing import read_drawing
+from ancf_ufl.errors import FrameworkError
+from ancf_ufl.scene import parse_scene
+from ancf_ufl.simulation import Simulation
+from ancf_ufl.solvers import dynamic_run
+from ancf_ufl.structures import ScissorArray
+
+MAT = Material(E=2e8, nu=0.0, rho=7750.0)
+SEC = RectangularSection(b=0.02, h=0.01)
+C, S = math.cos(math.radians(80.0)), math.sin(math.radians(80.0))
+
+# the paper's 3-SLE array (theta0 = 80 degrees, L = 1 m) drawn with shared points
+POINTS = {**{f"a{i}": [(i - 1) * C, S] for i in range(1, 5)},
+          **{f"b{i}": [(i - 1) * C, 0.0] for i in range(1, 5)},
+          **{f"e{i}": [(i - 0.5) * C, 0.5 * S] for i in range(1, 4)}}
+BARS = [b for i in range(1, 4) for b in ({"from": f"a{i}", "to": f"b{i + 1}"},
+                                         {"from": f"b{i}", "to": f"a{i + 1}"})]
+COMMON = """
+[material]
+preset = "table4"
+[section]
+type = "hollow"
+b = 0.01
+h = 0.01
+t = 0.0004
+[solver]
+dt = 1e-3
+t_end = 0.05
+[output]
+points = ["a2", "a3", "a4"]
+vtx = false
+"""
+FRAME = """kind = "framework"
+[[supports]]
+point = "b1"
+type = "pin"
+[[supports]]
+point = "a1"
+type = "slider_y"
+[[forces]]
+point = "a1"
+value = [0.0, -0.1]
+"""
+
+
+class Rows:
+    """What Simulation.run needs of a results folder, keeping the rows in memory."""
+
+    def __init__(self):
+        self.rows, self.shapes, self.last_good = [], [], None
+
+    def row(self, r):
+        self.rows.append(r)
+
+    def vtx_write(self, t, q):
+        pass
+
+    def mark_good(self, ga):
+        self.last_good = SimpleNamespace(steps=ga.steps, t=ga.t)
+
+    def checkpoint(self):
+        pass
+
+
+def run(text, path=None):
+    sim = Simulation(parse_scene(text, path))
+    rows = Rows()
+    out = sim.run(rows)
+    return sim, out, np.array(rows.rows)
+
+
+def inline_tables():
+    pts = "\n".join(f"{k} = [{v[0]!r}, {v[1]!r}]" for k, v in POINTS.items())
+    bars = "\n".join(f'[[bars]]\nfrom = "{b["from"]}"\nto = "{b["to"]}"' for b in BARS)
+    return f"[points]\n{pts}\n{bars}\n"
+
+
+def script_file(tmp_path):
+    """A user's gmsh script: bars that meet share a gmsh point, pivots as named points."""
+    lines = ["import gmsh", "gmsh.initialize()", "gmsh.model.add('array')", "geo = gmsh.model.geo",
+             f"P = {POINTS!r}", "tag = {}",
+             "for name, (x, y) in P.items():", "    tag[name] = geo.addPoint(x, y, 0.0)",
+             f"bars = {[(b['from'], b['to']) for b in BARS]!r}",
+             "lines = [geo.addLine(tag[a], tag[b]) for a, b in bars]", "geo.synchronize()",
+             "for k, (a, b) in enumerate(bars):",
+             "    gmsh.model.addPhysicalGroup(1, [lines[k]], name=a + b)",
+             "for name, t in tag.items():", "    gmsh.model.addPhysicalGroup(0, [t], name=name)",
+             "gmsh.write('array.msh')", "gmsh.finalize()"]
+    f = tmp_path / "array.py"  # every rank has its own tmp_path
+    f.write_text("\n".join(lines) + "\n")
+    return f
+
+
+@pytest.mark.mpi
+def test_drawn_array_gives_the_scissor_array_scene(tmp_path):
+    """The 3-SLE array drawn with shared points, inline and as a gmsh script, runs the
+    scissor_array scene's deployment: a2..a4 equal to 1e-9 m over 50 steps."""
+    ref_text = 'kind = "scissor_array"\n[drive]\nforce = -0.1\n' + COMMON
+    ref_sim, ref_out, ref = run(ref_text)
+    script = script_file(tmp_path)
+    # a script leaves the meshing to the scene (gmsh's own sizes would mesh it finely)
+    for geometry in (inline_tables(),
+                     f'[geometry]\nfile = "{script}"\n[model]\nelements_per_bar = 1\n'):
+        sim, out, rows = run(FRAME + geometry + COMMON, tmp_path / "scene.toml")
+        assert out["dofs"] == ref_out["dofs"] == 84
+        assert out["dofs_reduced"] == ref_out["dofs_reduced"] == 70
+        assert out["elements"] == 6 and out["joints"] == {"pin": 7, "weld": 0}
+        cols = [c for c in sim.columns() if c[-2:] in ("_x", "_y")]
+        idx = [sim.columns().index(c) for c in cols]
+        ref_idx = [ref_sim.columns().index(c) for c in cols]
+        assert len(rows) == len(ref) == 6
+        assert np.abs(rows[:, idx] - ref[:, ref_idx]).max() < 1e-9
+        assert abs(rows[-1, idx[-1]] - ref[0, ref_idx[-1]]) > 1e-6  # the array did move
+    assert not (tmp_path / "array.msh").exists()  # the script's gmsh.write did nothing
+
+
+def test_hinge_at_any_fraction_adds_a_node():
+    """A named point at s/L = 0.3 of a one-element bar: a mesh vertex is added there."""
+    pts = {"a": [0.0, 0.0], "b": [1.0, 0.0], "c": [0.3, -0.5], "h": [0.3, 0.0]}
+    bars = [{"from": "a", "to": "b"}, {"from": "c", "to": "h"}]
+    d = read_drawing(MPI.COMM_WORLD, tables=(pts, bars))
+    assert d.bars[0].vertices == (0.0, 0.3, 1.0) and d.bars[0].elements == 2
+    assert dict(d.joints)["h"] == [(0, 0.3), (1, 1.0)]
+    assert d.added == [(0, 0.3)]
+
+
+@pytest.mark.parametrize("pts,bars,needle", [
+    ({"a": [0, 0], "b": [0, 0]}, [{"from": "a", "to": "b"}], "has zero length"),
+    ({"a": [0, 0], "b": [1, 0], "c": [5, 5]}, [{"from": "a", "to": "b"}],
+     r"'c' at \(5, 5\) lies on no bar"),
+    ({"a": [0, 0], "b": [1, 0], "c": [0.5, 0], "d": [2, 0]},
+     [{"from": "a", "to": "b"}, {"from": "c", "to": "d"}], "collinear and overlap"),
+    ({"a": [0, 0]}, [{"from": "a", "to": "z"}], r"bars\[0\].to = 'z': no such point"),
+])
+def test_drawings_that_are_no_framework_are_refused(pts, bars, needle):
+    with pytest.raises(FrameworkError, match=needle):
+        read_drawing(MPI.COMM_WORLD, tables=(pts, bars))
+
+
+@pytest.mark.parametrize("element", ["nonlocking", "classical"])
+@pytest.mark.parametrize("reverse", [False, True])
+def test_welded_split_bar_equals_the_whole_bar(element, reverse):
+    """A cantilever of two elements and the same bar as two one-element bars welded in
+    the middle (the second bar also drawn tip to middle: R = -I), large deflection."""
+    one = BeamModel([Bar((0, 0), (1, 0), 2)], element=element, material=MAT, section=SEC)
+    one.clamp(0, 0.0)
+    one.add_force(0, 1.0, (0, -0.05))
+    StaticSolver(one).solve()
+    second = Bar((1, 0), (0.5, 0), 1) if reverse else Bar((0.5, 0), (1, 0), 1)
+    two = BeamModel([Bar((0, 0), (0.5, 0), 1), second], element=element, material=MAT,
+                    section=SEC)
+    two.clamp(0, 0.0)
+    mid, tip = ((1, 1.0), (1, 0.0)) if reverse else ((1, 0.0), (1, 1.0))
+    two.join([(0, 1.0), mid], "m", kind="weld")
+    two.add_force(*tip, (0, -0.05))
+    StaticSolver(two).solve()
+    assert two.num_dofs_reduced == one.num_dofs
+    assert one.value(0, 1.0)[1] < -0.02  # large deflection
+    assert np.abs(two.value(*tip) - one.value(0, 1.0)).max() < 1e-9
+
+
+@pytest.mark.mpi
+def test_welded_l_frame_matches_timoshenko():
+    """L-frame: arm a along x clamped at the origin, arm b down from its end, welded; a
+    horizontal tip load P. Linear beam theory with axial and shear strain (k = 1, G = E/2
+    for poisson = "zero"): dx = P b^3/(3EI) + P a b^2/(EI) + P a/(EA) + P b/(GA),
+    dy = P b a^2/(2EI). The non-locking element is exact for it (one element per arm)."""
+    E, b_, h = MAT.E, SEC.b, SEC.h
+    I, A, G = b_ * h**3 / 12, b_ * h, E / 2
+    a, b, P = 1.0, 0.8, 1e-4
+    m = BeamModel([Bar((0, 0), (a, 0), 1), Bar((a, 0), (a, -b), 1)], material=MAT, section=SEC)
+    m.clamp(0, 0.0)
+    m.join([(0, 1.0), (1, 0.0)], "corner", kind="weld")
+    m.add_force(1, 1.0, (P, 0.0))
+    StaticSolver(m, linear=True).solve()
+    d = m.value(1, 1.0) - np.array([a, -b])
+    dx = P * b**3 / (3 * E * I) + P * a * b**2 / (E * I) + P * a / (E * A) + P * b / (G * A)
+    dy = P * b * a**2 / (2 * E * I)
+    assert d[0] == pytest.approx(dx, rel=1e-9) and d[1] == pytest.approx(dy, rel=1e-9)
+    # a pin there instead: the arm b turns freely, a mechanism (no such static solution)
+    assert dx > 2e-4
+
+
+def test_weld_scene_and_bad_framework_scenes(tmp_path):
+    """The L-frame as an inline scene with [[joints]] type = "weld" (static): the same tip;
+    a theta_final in a framework scene is refused naming the key."""
+    text = ('kind = "framework"\n[points]\no = [0.0, 0.0]\nc = [1.0, 0.0]\ntip = [1.0, -0.8]\n'
+            '[[bars]]\nfrom = "o"\nto = "c"\n[[bars]]\nfrom = "c"\nto = "tip"\n'
+            '[[joints]]\npoint = "c"\ntype = "weld"\n[[supports]]\npoint = "o"\ntype = "clamp"\n'
+            '[[forces]]\npoint = "tip"\nvalue = [1e-4, 0.0]\n[material]\nE = 2e8\nnu = 0.0\n'
+            'rho = 7750.0\n[section]\nb = 0.02\nh = 0.01\n[solver]\ntype = "static"\n'
+            'linear = true\n[output]\npoints = ["tip"]\nvtx = false\n')
+    sim, out, rows = run(text)
+    assert out["joints"] == {"pin": 0, "weld": 1} and out["elements"] == 2
+    E, I, A = 2e8, 0.02 * 0.01**3 / 12, 0.02 * 0.01
+    dx = 1e-4 * (0.8**3 / (3 * E * I) + 0.8**2 / (E * I) + 1 / (E * A) + 0.8 / (E / 2 * A))
+    assert out["final"]["tip_x"] - 1.0 == pytest.approx(dx, rel=1e-9)
+    from ancf_ufl.errors import SceneError
+    with pytest.raises(SceneError, match="solver.theta_final = 5: applies to scissor_array"):
+        parse_scene(text.replace('type = "static"', 'theta_final = 5.0'))
+    with pytest.raises(SceneError, match="joints\\[0\\].point = 'tip': not a joint"):
+        Simulation(parse_scene(text.replace('point = "c"\ntype = "weld"',
+                                            'point = "tip"\ntype = "weld"')))
+
+
+@pytest.mark.mpi
+def test_pre_equilibrium_removes_the_transient():
+    """The 3-SLE array held at a1 and b1 under gravity: started from the unstressed shape
+    its joints accelerate at 1.1 g; started from the static equilibrium (pre_equilibrium)
+    the initial accelerations are the round-off of the equilibrium's residual, and the
+    array stays there."""
+    g = 9.81
+    acc = {}
+    for pre in (False, True):
+        arr = ScissorArray(n=3, gravity=(0.0, -g))
+        arr.model.pin(*arr.node("a1"))
+        ga = dynamic_run(arr.model, 1e-3, 0.9, pre_equilibrium=pre)
+        nodes = [(b, f) for b in range(len(arr.model.bars))
+                 for f in arr.model.framework.node_fractions(b)]
+        acc[pre] = np.abs(arr.model.values(nodes, "r", ga.a)).max() / g
+        if pre:
+            r0 = arr.model.values(nodes, "r", ga.q)
+            ga.run(0.05)
+            assert np.abs(arr.model.values(nodes, "r", ga.q) - r0).max() < 1e-9
+    assert acc[False] > 1.0
+    assert acc[True] < 1e-7
+
+
+def test_cli_inline_framework_with_pre_equilibrium(tmp_path):
+    """ancf-ufl run of the inline array held at a1 and b1 under gravity from its static
+    equilibrium: exit 0, the element count printed, the summary's framework keys, and the
+    first row's accelerations at the round-off of the equilibrium; bad inputs exit 2."""
+    import json
+
+    from .conftest import ROOT, run_script
+
+    held = FRAME.replace('type = "slider_y"', 'type = "pin"').split("[[forces]]")[0]
+    text = (held + inline_tables() + COMMON.replace("t_end = 0.05", "t_end = 0.01\n"
+            "pre_equilibrium = true") + "[model]\ngravity = [0.0, -9.81]\n")
+    sc = tmp_path / "held.toml"
+    sc.write_text(text)
+    p = run_script(["-m", "ancf_ufl", "run", sc, "-o", tmp_path / "o", "-q"])
+    assert p.returncode == 0, p.stderr
+    p = run_script(["-m", "ancf_ufl", "run", sc, "-o", tmp_path / "o2"])
+    assert "6 elements, 84 DOFs (70 after constraints)" in p.stdout
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["elements"] == 6 and s["bars"] == 6 and s["joints"] == {"pin": 7, "weld": 0}
+    assert s["status"] == "complete"
+    acc = np.abs([s["final"][f"a{i}_{c}"] for i in (2, 3, 4) for c in ("ax", "ay")]).max()
+    assert acc < 1e-7 * 9.81
+    bad = {"theta_final": ("t_end = 0.01", "t_end = 0.01\ntheta_final = 5.0",
+                           "solver.theta_final = 5: applies to scissor_array scenes"),
+           "msh": (inline_tables(), f'[geometry]\nfile = "{ROOT}/meshes/scissor3_L1_1el.msh"\n',
+                   "scissor3_L1_1el.msh fixes the meshing")}
+    for key, (old, new, needle) in bad.items():
+        t = text.replace(old, new)
+        if key == "msh":
+            t = t.replace("[model]\n", "[model]\nelements_per_bar = 2\n")
+        sc.write_text(t)
+        p = run_script(["-m", "ancf_ufl", "run", sc, "-o", tmp_path / key])
+        assert p.returncode == 2 and needle in p.stderr, p.stderr
+        assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / key).exists()
