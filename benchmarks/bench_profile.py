@@ -83,7 +83,7 @@ EXCHANGES = {  # label: (how counted, what, calls -> exchanges)
     "substructuring LU solve": ("petsc", "PCApply", 1),
     "substructuring LU set-up": ("wrap", ("ancf_ufl.solvers.substructure", "SubstructureLU",
                                           "setup_matrix"), 2),
-    "point values (deploy angle)": ("wrap", ("ancf_ufl.model", "BeamModel", "_gather"), 1),
+    "point values (deploy angle)": ("wrap", ("ancf_ufl.space", "Space", "gather"), 1),
 }
 
 

@@ -129,3 +129,29 @@ def test_thermal_bending_demo(fresh):
     assert 0.99 < slow["amplification"] < 1.05  # measured 1.010 (one mode: 1.016)
     assert slow["tip"][-1]["y"] == pytest.approx(d["static_tip_y"], rel=0.02)
     assert all(r["y"] == 0.0 for r in step["tip_rigid"])
+
+
+def test_deployment_modes_demo(fresh):
+    """The frequencies along the deployment and the vibration the force drive excites:
+    the dominant frequency of a4's flexible-minus-rigid acceleration in the first window
+    (an FFT of the dynamic run) is the free-slider array's fourth elastic frequency at
+    that angle (an eigenvalue of the linearised model) within 1 %; locked, the path has
+    no zero frequency and the free array none among its elastic ones."""
+    import numpy as np
+
+    out, fig = fresh / "dm.json", fresh / "dm.png"
+    p = run_script(["demos/deployment_modes.py", "--step", "15", "--json", out, "--figure",
+                    fig])
+    assert p.returncode == 0, p.stderr
+    assert fig.stat().st_size > 0
+    d = json.loads(out.read_text())
+    assert d["elements_per_bar"] == 1
+    assert [r["theta_deg"] for r in d["path"]][:2] == [80.0, 65.0]
+    assert d["locked_80deg_hz"] == d["path"][0]["frequencies_hz"]
+    assert min(d["locked_80deg_hz"]) > 1.0
+    first = d["excited"][0]
+    free = d["free_slider_path"]
+    th = [r["theta_deg"] for r in free]
+    g4 = np.interp(-first["theta_deg"], [-t for t in th],
+                   [r["frequencies_hz"][3] for r in free])
+    assert first["frequency_hz"] == pytest.approx(g4, rel=1e-2)
