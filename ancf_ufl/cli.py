@@ -342,7 +342,9 @@ def main(argv=None) -> int:
         code, msg = failure(err)
         if debug or code != 2:
             raise
-        print(msg, file=sys.stderr)
+        # bad input is found alike on every rank (the checks are collective): said once
+        if "mpi4py.MPI" not in sys.modules or sys.modules["mpi4py.MPI"].COMM_WORLD.rank == 0:
+            print(msg, file=sys.stderr)
         return 2
 
 

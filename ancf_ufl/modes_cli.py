@@ -81,7 +81,7 @@ def run_command(args, petsc_args, comm):
 
     check_ancf_options(comm)
     out = args.output or f"results/{scene.path.stem}_modes"
-    target = od.prepare(out, comm, args.overwrite, None)
+    target = od.prepare(out, comm, args.overwrite, None, command="modes")
     if given is not None:
         first_state = fem_state(sim.model)
         sim.model.system.complete(given, into=first_state)

@@ -5,7 +5,9 @@ A run writes into ``DIR.partial`` and renames it to ``DIR`` when it ends. The ru
 
 - A folder is only replaced or deleted when it is provably ancf-ufl's: a results folder
   (``summary.json`` whose ``"format"`` is :data:`RESULTS_FORMAT`) or a work folder (the
-  file :data:`PARTIAL_MARKER` inside). An empty folder may be used as ``DIR``. Anything
+  file :data:`PARTIAL_MARKER` inside), and a results folder only by the command that
+  wrote it (``ancf-ufl modes`` does not replace a run's results, nor the other way round).
+  An empty folder may be used as ``DIR``. Anything
   else is refused (:class:`OutputError`, exit 2) before the run starts, unless
   ``overwrite`` is given; even then never ``/``, ``$HOME``, the checkout, the current
   folder or one of its parents.
@@ -52,12 +54,21 @@ class Target:
     resumed: bool = False
 
 
+def results_command(d: Path) -> str | None:
+    """The ancf-ufl command ("run", "modes") whose results folder ``d`` is (its summary.json
+    says so; "run" when it names none), or None when ``d`` is no results folder of ours."""
+    try:
+        s = json.loads((d / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(s, dict) or s.get("format") != RESULTS_FORMAT:
+        return None
+    return str(s.get("command", "run"))
+
+
 def is_results_folder(d: Path) -> bool:
     """True if ``d`` is a results folder that ancf-ufl wrote (its summary.json says so)."""
-    try:
-        return json.loads((d / "summary.json").read_text()).get("format") == RESULTS_FORMAT
-    except (OSError, ValueError, AttributeError):
-        return False
+    return results_command(d) is not None
 
 
 def _protected(d: Path) -> str | None:
@@ -106,7 +117,7 @@ def _write_lock(partial: Path):
     os.replace(tmp, partial / LOCK)
 
 
-def _prepare(outdir, overwrite: bool, restart) -> Target:
+def _prepare(outdir, overwrite: bool, restart, command: str = "run") -> Target:
     final = Path(outdir)
     name = str(outdir)
     if final.name in ("", ".", ".."):
@@ -121,10 +132,15 @@ def _prepare(outdir, overwrite: bool, restart) -> Target:
         if why:
             raise OutputError(f"-o {name}: is {why}; results go into a folder of their own, "
                               "e.g. -o results/run1")
-        if not (is_results_folder(final) or not any(final.iterdir()) or overwrite):
+        owner = results_command(final)
+        if not (owner is not None or not any(final.iterdir()) or overwrite):
             raise OutputError(f"-o {name}: exists and is not an ancf-ufl results folder (no "
                               "summary.json of ours); choose another folder, or give "
                               "--overwrite to replace it")
+        if owner is not None and owner != command and not overwrite:
+            raise OutputError(f"-o {name}: holds the results of ancf-ufl {owner}, which "
+                              f"ancf-ufl {command} does not replace; choose another folder, or "
+                              "give --overwrite to replace them")
     if partial.exists() and not partial.is_dir():
         raise OutputError(f"-o {name}: {partial} exists and is a file; move it away")
     resumed = False
@@ -158,8 +174,11 @@ def _prepare(outdir, overwrite: bool, restart) -> Target:
     return Target(final, partial, resumed)
 
 
-def prepare(outdir, comm, overwrite=False, restart=None) -> Target:
+def prepare(outdir, comm, overwrite=False, restart=None, command="run") -> Target:
     """Check ``outdir`` and make (or, resuming, lock) its work folder, on rank 0.
+
+    A results folder is replaced only by the command that wrote it (``command``), unless
+    ``overwrite``.
 
     Raises :class:`OutputError` on every rank alike when the folder may not be used.
     Collective: every rank must call it.
@@ -167,7 +186,7 @@ def prepare(outdir, comm, overwrite=False, restart=None) -> Target:
     target, err = None, None
     if comm.rank == 0:
         try:
-            target = _prepare(outdir, overwrite, restart)
+            target = _prepare(outdir, overwrite, restart, command)
         except OutputError as e:
             err = str(e)
         except OSError as e:

@@ -148,8 +148,16 @@ class Simulation:
         from .solvers.static import ConvergenceError
 
         m = self.model
-        ga = dynamic_run(m, sol["dt"], sol["rho_inf"],
-                         pre_equilibrium=sol["pre_equilibrium"] and restart is None)
+        # pre-equilibrium on a restart too: the energy balance counts the work of the forces
+        # from the start state, which the checkpoint's rows were measured against
+        try:
+            ga = dynamic_run(m, sol["dt"], sol["rho_inf"],
+                             pre_equilibrium=sol["pre_equilibrium"])
+        except ConvergenceError as e:
+            raise SceneError(
+                f"solver.pre_equilibrium = true: no static equilibrium under the loads at t = "
+                f"0 ({str(e).split(';')[0]}); a structure free to move (a mechanism) has "
+                "none: add a support or a weld, or set pre_equilibrium = false") from None
         problem = ga.p
         energy_tol = real_option("energy_tol", sol["energy_tol"])
         balance = self._balance(energy_tol)

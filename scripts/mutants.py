@@ -229,6 +229,13 @@ MUTANTS = [
       "return s if s is not None and -tol / L <= s <= 0.5 + tol / L else None",
       "tests/test_frameworks.py -k drawn_array or hinge_at_any",
       "points beyond the middle of a bar not found on it"),
+    M("pre-equilibrium-restart", 'pre_equilibrium=sol["pre_equilibrium"])',
+      'pre_equilibrium=sol["pre_equilibrium"] and restart is None)',
+      "tests/test_frameworks.py -k restart_of_a_pre", "a restart that skips the "
+      "pre-equilibrium counts the forces' work from another start"),
+    M("results-owner", "if owner is not None and owner != command and not overwrite:",
+      "if False:", "tests/test_modes.py -k each_others",
+      "ancf-ufl modes replaces a run's results folder (its series and checkpoint)"),
     M("protect-parents", "if d == cwd or d in cwd.parents:", "if d == cwd:",
       "tests/test_faults.py -k dot or absolute",
       "--overwrite may replace a parent of the current folder"),

@@ -270,3 +270,61 @@ def test_cli_inline_framework_with_pre_equilibrium(tmp_path):
         p = run_script(["-m", "ancf_ufl", "run", sc, "-o", tmp_path / key])
         assert p.returncode == 2 and needle in p.stderr, p.stderr
         assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / key).exists()
+
+
+def _held_with_force(tmp_path, extra=""):
+    """The inline array pinned at a1 and b1 under gravity and a sideways force at a4, from
+    its static equilibrium."""
+    held = FRAME.replace('type = "slider_y"', 'type = "pin"').replace(
+        'point = "a1"\nvalue = [0.0, -0.1]', 'point = "a4"\nvalue = [20.0, 0.0]')
+    text = (held + inline_tables() + COMMON.replace("t_end = 0.05", "t_end = 0.02\n"
+            "pre_equilibrium = true") + "[model]\ngravity = [0.0, -9.81]\n" + extra)
+    sc = tmp_path / "held.toml"
+    sc.write_text(text)
+    return sc
+
+
+def test_restart_of_a_pre_equilibrium_run_reproduces_it(tmp_path):
+    """Interrupted at t = 0.01 s and restarted from its checkpoint, a run from the static
+    equilibrium under a force ends complete with the uninterrupted run's rows (the energy
+    balance counts the force's work from the same start state on the restart)."""
+    import json
+
+    from .conftest import run_script
+
+    sc = _held_with_force(tmp_path)
+    full, half = tmp_path / "full", tmp_path / "half"
+    args = ["-q", "-ancf_dyn_snes_lag_jacobian", "1"]
+    assert run_script(["-m", "ancf_ufl", "run", sc, "-o", full, *args]).returncode == 0
+    p = run_script(["-m", "ancf_ufl", "run", sc, "-o", half, "--checkpoint-every", "5",
+                    "-ancf_dyn_t_end", "0.01", *args])
+    assert p.returncode == 0, p.stderr
+    rest = tmp_path / "rest"
+    p = run_script(["-m", "ancf_ufl", "run", sc, "-o", rest, "--restart",
+                    half / "checkpoint.npz", *args])
+    assert p.returncode == 0, p.stderr
+    s = json.loads((rest / "summary.json").read_text())
+    assert s["status"] == "complete" and s["energy_balance"]["largest_departure"] < 1e-6
+    a, b = (np.load(d / "series.npz")["data"] for d in (full, rest))
+    assert a.shape == b.shape and np.allclose(a, b, rtol=1e-10, atol=1e-12)
+
+
+def test_pre_equilibrium_of_a_mechanism_and_duplicate_joints_are_one_line(tmp_path):
+    """pre_equilibrium on a structure free to move (the slider free, a force along it) has
+    no equilibrium: one line naming the key and a fix, exit 2, nothing written; a joint
+    given twice in [[joints]] likewise."""
+    from .conftest import run_script
+
+    text = (FRAME + inline_tables() + COMMON.replace("t_end = 0.05", "t_end = 0.02\n"
+            "pre_equilibrium = true"))
+    cases = {"mechanism": (text, "solver.pre_equilibrium = true: no static equilibrium"),
+             "twice": (_held_with_force(tmp_path).read_text() + '[[joints]]\npoint = "e2"\n'
+                       'type = "weld"\n[[joints]]\npoint = "e2"\ntype = "pin"\n',
+                       "joints[1].point = 'e2': that joint is given already by joints[0]")}
+    for name, (t, needle) in cases.items():
+        sc = tmp_path / f"{name}.toml"
+        sc.write_text(t)
+        p = run_script(["-m", "ancf_ufl", "run", sc, "-o", tmp_path / name])
+        assert p.returncode == 2 and needle in p.stderr, (name, p.stderr)
+        assert len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
+        assert not (tmp_path / name).exists()

@@ -319,3 +319,24 @@ def test_cli_modes_about_a_checkpoint_of_a_dynamic_run(tmp_path):
         p = _cli(sc, "-o", tmp_path / "bad", *args)
         assert p.returncode == 2 and words in p.stderr, p.stderr
         assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
+
+
+def test_modes_and_run_do_not_replace_each_others_results(tmp_path):
+    """-o naming a folder of the other command's results is refused (one line, exit 2, the
+    folder kept): ancf-ufl modes does not replace a run's series and checkpoint, a run does
+    not replace modes' results (unless --overwrite)."""
+    text = (ROOT / SCENE).read_text().replace("t_end = 15.0", "t_end = 0.02")
+    sc = tmp_path / "s.toml"
+    sc.write_text(text)
+    run, mo = tmp_path / "run", tmp_path / "mo"
+    assert run_script(["-m", "ancf_ufl", "run", sc, "-o", run, "-q"]).returncode == 0
+    assert _cli(sc, "-o", mo, "-ancf_modes_eps_nev", "2", "-q").returncode == 0
+    kept = sorted(p.name for p in run.iterdir())
+    p = _cli(sc, "--state", run / "checkpoint.npz", "-o", run, "-ancf_modes_eps_nev", "2")
+    assert p.returncode == 2 and "holds the results of ancf-ufl run" in p.stderr, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in run.iterdir()) == kept
+    p = run_script(["-m", "ancf_ufl", "run", sc, "-o", mo])
+    assert p.returncode == 2 and "holds the results of ancf-ufl modes" in p.stderr, p.stderr
+    assert (mo / "modes.json").exists()
+    assert _cli(sc, "-o", mo, "-ancf_modes_eps_nev", "2", "-q").returncode == 0  # its own

@@ -81,6 +81,10 @@ class FrameworkKind(SceneKind):
             if e["point"] not in {n for n, _ in d.joints}:
                 raise SceneError(f"joints[{i}].point = {e['point']!r}: not a joint of "
                                  f"{where}; allowed: {', '.join(n for n, _ in d.joints)}")
+            if e["point"] in kinds:
+                first = next(k for k, f in enumerate(scene["joints"]) if f["point"] == e["point"])
+                raise SceneError(f"joints[{i}].point = {e['point']!r}: that joint is given "
+                                 f"already by joints[{first}]; keep one entry per joint")
             kinds[e["point"]] = e["type"]
         for name, nodes in d.joints:
             m.join(nodes, name, kind=kinds.get(name, "pin"))
