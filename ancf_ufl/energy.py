@@ -44,6 +44,8 @@ from dataclasses import dataclass
 
 import ufl
 
+from .schema import in_interval, interval
+
 POISSON_TREATMENTS = ("zero", "continuum", "plane_stress", "decoupled")
 
 
@@ -54,13 +56,6 @@ MATERIAL_RANGES = {
     "nu": (0.0, 0.5, "[)", "e.g. nu = 0.3 for steel"),
     "rho": (0.0, 1e6, "[)", "e.g. rho = 7750 (paper Table 1)"),
 }
-
-
-def in_interval(value: float, lo: float, hi: float, brackets: str) -> bool:
-    """Whether lo (<|<=) value (<|<=) hi, the brackets "()", "[]", "[)" or "(]" saying which."""
-    above = value >= lo if brackets[0] == "[" else value > lo
-    below = value <= hi if brackets[1] == "]" else value < hi
-    return above and below
 
 
 @dataclass(frozen=True)
@@ -90,8 +85,7 @@ class Material:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"material.{name}={v!r}: must be a finite number. {fix}")
             if not in_interval(v, lo, hi, br):
-                raise ValueError(f"material.{name}={v!r}: allowed {br[0]}{lo:g}, {hi:g}{br[1]}; "
-                                 f"{fix}")
+                raise ValueError(f"material.{name}={v!r}: allowed {interval(lo, hi, br)}; {fix}")
 
 
 #: paper Table 1 (cantilever, pendulum) and Table 4 (scissor array)

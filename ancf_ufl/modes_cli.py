@@ -113,21 +113,23 @@ def run_command(args, petsc_args, comm):
 
 def given_state(state: str, model, comm):
     """The reduced state of ``--state``: "static" solves the scene's loads (load factor 1,
-    gravity included; the drive locked unless --free-drive) by
-    :class:`~ancf_ufl.solvers.static.StaticSolver`, so the tangent holds their pre-stress;
+    gravity included; the drive locked unless --free-drive) as a pre-equilibrium does
+    (:func:`~ancf_ufl.solvers.driver.equilibrium`), so the tangent holds their pre-stress;
     any other value is a dynamic run's checkpoint (its positions q, the ranks and model of
     this run). Raises a one-line error naming --state and a fix."""
     from .results import checkpoint_vector, read_checkpoint
-    from .solvers import ConvergenceError, StaticSolver
+    from .solvers import ConvergenceError
+    from .solvers.driver import equilibrium
 
     x = model.system.create_vector()
     if state == "static":
         try:
-            StaticSolver(model).solve()
+            equilibrium(model)
         except ConvergenceError as e:
             raise ModesError(f"--state static: no static equilibrium under the scene's loads "
-                             f"({e}); a free mechanism has none: drop --free-drive, or "
-                             "linearise about a checkpoint") from None
+                             f"({str(e).split(';')[0]}); a structure free to move (a "
+                             "mechanism) has none: add a support (a scissor array: drop "
+                             "--free-drive), or linearise about a checkpoint") from None
         model.get_state(x)
         return x
     data = read_checkpoint(state, model, comm, "--state")

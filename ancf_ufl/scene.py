@@ -28,10 +28,10 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .energy import MATERIAL_RANGES, in_interval
+from .energy import MATERIAL_RANGES
 from .errors import SceneError
 from .kinds import REGISTRY
-from .schema import BOOL, INT, LIST, NUM, REQUIRED, STR, VEC2, brackets
+from .schema import BOOL, INT, LIST, NUM, REQUIRED, STR, VEC2, brackets, in_interval, interval
 
 __all__ = ["BOOL", "COMMON", "INT", "KINDS", "LIST", "LIST_TABLES", "NUM", "REQUIRED", "STR",
            "VEC2", "Scene", "SceneError", "load_scene", "parse_scene"]
@@ -108,7 +108,7 @@ def _check(where, key, value, spec):
             lo, hi = check[:2]
             br = brackets(typ, check)
             if not in_interval(value, lo, hi, br):
-                raise SceneError(f"{name} = {value!r}: allowed {br[0]}{lo:g}, {hi:g}{br[1]}; "
+                raise SceneError(f"{name} = {value!r}: allowed {interval(lo, hi, br)}; "
                                  "change the value in the scene file")
         return float(value) if typ == NUM else int(value)
     if typ == STR:

@@ -15,3 +15,15 @@ NUM, INT, STR, BOOL, VEC2, LIST = "number", "integer", "string", "true/false", "
 def brackets(typ, check) -> str:
     """The interval brackets of a number's check: "()", "[]", "[)" or "(]"."""
     return check[2] if len(check) > 2 else "[]" if typ == INT else "()"
+
+
+def in_interval(value: float, lo: float, hi: float, brackets: str) -> bool:
+    """Whether lo (<|<=) value (<|<=) hi, the brackets "()", "[]", "[)" or "(]" saying which."""
+    above = value >= lo if brackets[0] == "[" else value > lo
+    below = value <= hi if brackets[1] == "]" else value < hi
+    return above and below
+
+
+def interval(lo: float, hi: float, brackets: str) -> str:
+    """The interval as the messages write it, e.g. "[0, 0.5)"."""
+    return f"{brackets[0]}{lo:g}, {hi:g}{brackets[1]}"
